@@ -14,6 +14,15 @@ silent one. A failed servo simply has no data; there are never placeholder zeros
 Sync I/O is split in three (:meth:`Bus.prepare`, :meth:`Bus.send`, :meth:`Bus.receive`) so the
 stream can build the next cycle's packets while replies are due and send a cycle's Sync Write
 and Sync Read in one write; ``sync_read``/``sync_write`` are the three in a row.
+
+Status packets carry no sequence number, so a reply that comes after its read timed out would
+be filed under the next read, and every read after it would be one behind (and a stream that
+sends as soon as all replies are in would then talk over the servos). Three guards keep the
+bus in step: bytes already waiting when a packet is sent are discarded (as the C++ SDK's
+``clearPort`` does; the Python one only drains output); a reply of the wrong length is set
+aside as an earlier read's; and after a read that timed out or was corrupt, reads ask for one
+or two bytes more than the caller wants (alternately), so a late reply to the failed read
+cannot have the length of the next one (see :meth:`Bus.prepare`).
 """
 
 from __future__ import annotations
@@ -27,11 +36,17 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import serial
 from dynamixel_sdk import PacketHandler, PortHandler
-from dynamixel_sdk.protocol2_packet_handler import PKT_ERROR, PKT_ID, PKT_PARAMETER0
+from dynamixel_sdk.protocol2_packet_handler import (
+    PKT_ERROR,
+    PKT_ID,
+    PKT_LENGTH_H,
+    PKT_LENGTH_L,
+    PKT_PARAMETER0,
+)
 from serial.tools import list_ports
 
 from armik.errors import ArmikError, BusError, CorruptPacket, PortError, ServoTimeout
@@ -64,6 +79,7 @@ class _ExclusivePortHandler(PortHandler):  # type: ignore[misc]
 
     timeout_override_ms: float | None = None
     overheard: bytearray | None = None
+    discarded = 0  # bytes that were waiting when a packet was sent: replies nobody waited for
     _empty_reads = 0
     _active = 0.0  # time.monotonic() of the last byte read or written
     expect_until = 0.0  # replies are due until then (wire time): keep polling, do not sleep
@@ -120,10 +136,16 @@ class _ExclusivePortHandler(PortHandler):  # type: ignore[misc]
         return len(packet) - len(data)
 
     def clearPort(self) -> None:  # the SDK's method name
-        if self.overheard is not None and self.ser is not None:
+        # Called before every packet is sent. The C++ SDK flushes the input here; the Python
+        # one only drains the output, so a late reply would be read as the next one's. Bytes
+        # waiting now answer nothing that is asked: drop them (a scan keeps them, overheard).
+        if self.ser is not None:
             waiting = self.ser.in_waiting
             if waiting:
-                self.overheard += self.ser.read(waiting)
+                data = self.ser.read(waiting)
+                self.discarded += len(data)
+                if self.overheard is not None:
+                    self.overheard += data
         super().clearPort()
 
     def setPacketTimeout(self, packet_length: int) -> None:  # the SDK's method name
@@ -169,6 +191,20 @@ class _StagingPort:
         self.timeout_length = packet_length
 
 
+class _Read(NamedTuple):
+    """A Sync Read as it goes on the wire (``address``, ``size``) and the part of each reply
+    the caller asked for: ``want`` bytes from ``skip`` bytes in (a read that re-synchronises
+    the bus asks for more; see :meth:`Bus.prepare`)."""
+
+    address: int
+    size: int
+    ids: tuple[int, ...]
+    fast: bool
+    what: str
+    skip: int
+    want: int
+
+
 @dataclass
 class Exchange:
     """Packets built by :meth:`Bus.prepare`, sent in one write by :meth:`Bus.send`, and the
@@ -176,7 +212,7 @@ class Exchange:
     :meth:`Bus.receive` collects. ``result`` is filled once the replies are in."""
 
     data: bytes
-    read: tuple[int, int, tuple[int, ...], bool, str] | None
+    read: _Read | None
     timeout_length: int | None
     result: SyncRead | None = None
 
@@ -270,6 +306,12 @@ class Bus:
         self.retries = retries
         self._lock = threading.RLock()
         self._in_flight: Exchange | None = None  # a sent sync read whose replies are due
+        # After a read that timed out or was corrupt, reads are lengthened (1 or 2 bytes,
+        # alternately) until one comes back whole: see prepare().
+        self._resync = False
+        self._resyncs = 0
+        #: Replies set aside because their length was an earlier read's (late replies).
+        self.stale_replies = 0
         self._port: Any = None
         self._ph: Any = None
         self._handler = handler  # a PortHandler-compatible object to use instead of a serial port
@@ -536,7 +578,14 @@ class Bus:
     ) -> Exchange:
         """Build Sync Writes and at most one (Fast) Sync Read, last, with the SDK's own packet
         code, without touching the port: the stream builds the next cycle's packets while the
-        servos' replies to this one are still on the wire. No I/O, no lock."""
+        servos' replies to this one are still on the wire. No I/O, no lock.
+
+        While the bus is re-synchronising (the last read timed out or was corrupt), the read
+        asks for 1 or 2 bytes more than ``read`` wants (before the span where there is room,
+        alternately, so two failed reads in a row differ too): any late reply to the failed
+        read then has the wrong length and is set aside, and only this read's replies are
+        taken. Receive trims them to what was asked. An exchange prepared before a read failed
+        is not lengthened: build it again."""
         staging = _StagingPort()
         for spec, values in writes:
             param: list[int] = []
@@ -552,8 +601,11 @@ class Bus:
         frozen = None
         if read is not None:
             address, size, ids, fast, what = read
-            frozen = (address, size, tuple(ids), fast, what)
-            result = self._ph.syncReadTx(staging, address, size, list(ids), len(ids), fast)
+            extra = 1 + self._resyncs % 2 if self._resync else 0
+            skip = min(extra, address)
+            frozen = _Read(address - skip, size + extra, tuple(ids), fast, what, skip, size)
+            result = self._ph.syncReadTx(staging, frozen.address, frozen.size, list(ids),
+                                         len(ids), fast)
             if result != COMM_SUCCESS:
                 raise translate(result, 0, ctx=self.ctx, servo_id=None, what=what) or BusError(
                     f"{what} failed ({result})")
@@ -574,7 +626,7 @@ class Bus:
                 port.setPacketTimeout(exchange.timeout_length or 0)  # the clock starts now
                 self._in_flight = exchange
                 if isinstance(port, _ExclusivePortHandler):
-                    _, size, ids, fast, _ = exchange.read
+                    _, size, ids, fast, *_ = exchange.read
                     replies = 8 + len(ids) * (size + 4) if fast else len(ids) * (11 + size)
                     wire = (len(exchange.data) + replies) * 10.0 / self.ctx.baud
                     port.expect_until = time.monotonic() + wire + SPIN_S
@@ -599,10 +651,16 @@ class Bus:
         exchange = self._in_flight
         assert exchange is not None and exchange.read is not None
         self._in_flight = None
-        address, size, ids, fast, what = exchange.read
-        exchange.result = (self._receive_fast if fast else self._receive_plain)(size, ids, what)
+        read = exchange.read
+        result = (self._receive_fast if read.fast else self._receive_plain)(read)
+        lost = any(isinstance(e, _RETRYABLE) for e in result.failures.values())
+        if lost and self._resync:
+            self._resyncs += 1  # the next read gets the other length
+        self._resync = lost
+        exchange.result = result
 
-    def _receive_plain(self, size: int, ids: Sequence[int], what: str) -> SyncRead:
+    def _receive_plain(self, read: _Read) -> SyncRead:
+        size, ids, what, skip = read.size, read.ids, read.what, read.skip
         data: dict[int, bytes] = {}
         failures: dict[int, ArmikError] = {}
         alerts: list[tuple[int, int]] = []
@@ -614,13 +672,18 @@ class Bus:
             rx, res = self._txn(self._ph.rxPacket, self._port, False)
             sid = rx[PKT_ID] if rx and len(rx) > PKT_ID else None
             if res == COMM_SUCCESS and sid in pending:
-                payload = bytes(rx[PKT_PARAMETER0 + 1: PKT_PARAMETER0 + 1 + size])
-                pending.remove(sid)
-                if len(payload) != size:
-                    failures[sid] = CorruptPacket(
+                if rx[PKT_LENGTH_L] | rx[PKT_LENGTH_H] << 8 != size + 4:  # INST ERR data CRC
+                    if not rx[PKT_ERROR] & 0x7F:
+                        self.stale_replies += 1  # a late reply to an earlier read: not ours
+                        continue
+                    pending.remove(sid)  # refused, with no data: the error byte says why
+                    failures[sid] = translate(COMM_SUCCESS, rx[PKT_ERROR], ctx=self.ctx,
+                                              servo_id=sid, what=what) or CorruptPacket(
                         f"short reply from {self.ctx.servo(sid)} ({what})", servo_id=sid)
                     continue
-                data[sid] = payload
+                pending.remove(sid)
+                start = PKT_PARAMETER0 + 1 + skip
+                data[sid] = bytes(rx[start: start + read.want])
                 if rx[PKT_ERROR]:
                     alerts.append((sid, rx[PKT_ERROR]))
             elif res == COMM_RX_CORRUPT and sid in pending and not self._port.isPacketTimeout():
@@ -639,7 +702,8 @@ class Bus:
         failures.update(self._alert_failures(alerts, what))
         return SyncRead(data=data, failures=failures)
 
-    def _receive_fast(self, size: int, ids: Sequence[int], what: str) -> SyncRead:
+    def _receive_fast(self, read: _Read) -> SyncRead:
+        size, ids, what, skip = read.size, read.ids, read.what, read.skip
         raw, res, _ = self._txn(self._ph.fastSyncReadRx, self._port, 0xFE, (size + 4) * len(ids))
         seg = size + 4  # ERR, ID, data, CRC
         data: dict[int, bytes] = {}
@@ -649,7 +713,7 @@ class Bus:
                 err, sid = raw[k * seg], raw[k * seg + 1]
                 if sid not in ids or sid in data:
                     break
-                data[sid] = bytes(raw[k * seg + 2: k * seg + 2 + size])
+                data[sid] = bytes(raw[k * seg + 2 + skip: k * seg + 2 + skip + read.want])
                 if err:
                     alerts[sid] = err
         if len(data) != len(ids):

@@ -1,0 +1,70 @@
+"""A reply that comes after its read timed out must not be taken for the next read's reply.
+
+Dynamixel status packets carry no sequence number: the SDK files a status under the read that
+is waiting when it arrives. A servo (or a stalled host) that answers after the timeout would
+shift every later read by one, and a stream that sends as soon as "all" replies are in would
+then talk over the servos' real replies on the half-duplex bus."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from armik.errors import ServoTimeout
+from armik.hardware.bus import Bus
+from armik.hardware.registers import Register
+from sim import LateReplies, SimBus, SimServo
+
+pytestmark = pytest.mark.timeout(60)
+
+# Past the SDK's ~34 ms sync read timeout, and before the next read's timeout runs out: the
+# late status lands while that read waits.
+LATE_S = 0.055
+
+
+@pytest.fixture
+def sim_bus(catalog, serve):
+    sim = SimBus([SimServo(1, "XM430-W350", position=1000),
+                  SimServo(2, "XM430-W350", position=3000)], baud=1_000_000)
+    port = serve(sim)
+    tables = {i: catalog.get("XM430-W350") for i in (1, 2)}
+    with Bus(port, 1_000_000, tables=tables, names={1: "a", 2: "b"}, retries=0) as bus:
+        for sid, goal in ((1, 111), (2, 222)):  # torque off: a goal is stored, nothing moves
+            sim.servo(sid).write_register("Goal Position", goal)
+        yield sim, bus
+
+
+def positions_then_goals(sim, bus):
+    """Time out a Present Position read (servo 2 answers late), then read Goal Position at
+    once: the same size, so servo 2's late Present Position status looks like a Goal Position
+    one."""
+    for _ in range(5):  # a loaded host may wake after the late status landed: try again
+        sim.inject(2, LateReplies(LATE_S, count=1))
+        first = bus.sync_read(132, 4, [1, 2], "reading positions")
+        if set(first.failures) == {2}:
+            break
+        time.sleep(2 * LATE_S)
+        bus.sync_read(132, 4, [1, 2], "reading positions")  # back in step
+    assert set(first.failures) == {2} and isinstance(first.failures[2], ServoTimeout)
+    return bus.sync_read(116, 4, [1, 2], "reading goals")
+
+
+def test_a_late_reply_is_not_taken_for_the_next_reads(sim_bus):
+    sim, bus = sim_bus
+    second = positions_then_goals(sim, bus)
+    spec = bus.spec(1, Register.GOAL_POSITION)
+    assert second.ok, second.failures
+    assert {sid: second.value(sid, 116, spec) for sid in (1, 2)} == {1: 111, 2: 222}
+    assert bus.stale_replies == 1  # servo 2's late Present Position status, set aside
+
+
+def test_reads_return_to_their_own_length_once_the_bus_is_in_step(sim_bus):
+    sim, bus = sim_bus
+    positions_then_goals(sim, bus)
+    mark = sim.log_count
+    third = bus.sync_read(132, 4, [1, 2], "reading positions")
+    spec = bus.spec(1, Register.PRESENT_POSITION)
+    assert third.ok and third.value(2, 132, spec) == 3000
+    reads = [e for e in sim.log_since(mark) if e.inst == 0x82]
+    assert [(e.addr, e.length) for e in reads] == [(132, 4), (132, 4)]
