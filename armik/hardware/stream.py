@@ -365,6 +365,9 @@ class Stream:
                 again = arm.bus.sync_read(start, end - start, ids, _WHAT)
                 self._count(again)
                 result = _merge(result, again)
+                # the next cycle was built before the bus knew it must re-synchronise (its read
+                # would not be lengthened; see Bus.prepare): build it again
+                ahead = None
             if ahead is not None and result.ok:
                 # every servo answered and nothing is wrong: the next write goes out now, and
                 # this cycle's replies are absorbed while the servos answer it

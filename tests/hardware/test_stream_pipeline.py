@@ -13,7 +13,7 @@ import pytest
 
 from armik.hardware.arm import Arm
 from armik.hardware.stream import Stream, StreamState
-from sim import DropReplies, HardwareFault
+from sim import DropReplies, HardwareFault, LateReplies
 
 from .conftest import sim_for, wait_for
 
@@ -31,23 +31,27 @@ def unthrottled(cfg):
 def running(planar_cfg, catalog):
     cfg = unthrottled(planar_cfg)
     goals: list[tuple[int, int]] = []
+    reads: list[tuple[float, int, int]] = []  # servo 1's sync reads: (time, address, length)
     lock = threading.Lock()
 
     def sink(e):
         if e.address == GOAL and e.name == "SYNC_WRITE":
             with lock:
                 goals.append((e.servo_id, e.value))
+        elif e.name == "SYNC_READ" and e.servo_id == 1:
+            with lock:
+                reads.append((e.time, e.address, e.length))
 
     bus = sim_for(cfg, log_sink=sink)
     handler = bus.in_process_port(clock=time.monotonic)
     with Arm(cfg, catalog, port="sim://in-process", handler=handler, retries=3) as arm, \
             Stream(arm, lost_after=3) as stream:
         wait_for(lambda: stream.stats().pipelined > 20, 10.0, "pipelined cycles")
-        yield bus, arm, stream, goals, lock
+        yield bus, arm, stream, goals, lock, reads
 
 
 def test_pipelined_goals_stay_inside_limits_and_step_bounded(running):
-    bus, arm, stream, goals, lock = running
+    bus, arm, stream, goals, lock, reads = running
     with lock:
         n0 = len(goals)
     for pose in ([2.5, -2.5, 1.0], [-2.5, 2.5, -1.0], [0.3, 0.2, 0.1]):  # far outside, then in
@@ -71,7 +75,7 @@ def test_pipelined_goals_stay_inside_limits_and_step_bounded(running):
 
 
 def test_no_goal_after_an_emergency_stop_returns(running):
-    bus, arm, stream, goals, lock = running
+    bus, arm, stream, goals, lock, reads = running
     stream.command(np.array([1.5, -1.5, 1.5]))  # moving: goals change every cycle
     wait_for(lambda: stream.stats().cycles > 50, 5.0, "cycles")
     stream.emergency_stop()
@@ -86,7 +90,7 @@ def test_no_goal_after_an_emergency_stop_returns(running):
 
 
 def test_a_silent_servo_is_still_named_and_the_others_made_safe(running):
-    bus, arm, stream, goals, lock = running
+    bus, arm, stream, goals, lock, reads = running
     bus.inject(2, DropReplies(10_000))
     wait_for(lambda: stream.state is StreamState.STOPPED, 10.0, "the stream to stop")
     assert stream.message.startswith("servo 2 (j2) stopped answering (3 cycles in a row")
@@ -95,7 +99,7 @@ def test_a_silent_servo_is_still_named_and_the_others_made_safe(running):
 
 
 def test_a_hardware_alert_stops_the_pipeline(running):
-    bus, arm, stream, goals, lock = running
+    bus, arm, stream, goals, lock, reads = running
     bus.inject(3, HardwareFault(0x20))
     wait_for(lambda: stream.state is StreamState.STOPPED, 10.0, "the stream to stop")
     assert stream.message.startswith("servo 3 (j3) reports a hardware error: overload")
@@ -105,3 +109,31 @@ def test_a_hardware_alert_stops_the_pipeline(running):
     with lock:
         assert goals[n:] == []  # stopped means stopped: nothing streams on
     assert not any(bus.servo(i).torque_on for i in arm.ids)
+
+
+def test_after_late_replies_the_next_cycles_read_is_rebuilt_to_resynchronise(running):
+    """Servo 2 answers a read and its immediate retry after their timeouts. The cycle after
+    them was built before the failures: it must be built again, so that its read too is
+    lengthened (Bus.prepare) and a late reply cannot be taken for its own."""
+    bus, arm, stream, goals, lock, reads = running
+    wait_for(lambda: stream.stats().cycles > 200, 10.0, "cycles")
+    with lock:
+        normal = {(a, n) for _, a, n in reads[-100:]}  # the position and the health spans
+    assert len(normal) == 2
+    with lock:
+        mark = len(reads)
+    bus.inject(2, LateReplies(0.06, count=2))
+    c = stream.stats().cycles
+    wait_for(lambda: stream.stats().cycles > c + 300, 10.0, "cycles after the late replies")
+    assert stream.state is StreamState.RUNNING, stream.message
+    assert stream.stats().timeouts >= 2
+    with lock:
+        seen = [(a, n) for _, a, n in reads[mark:]]
+    odd = [k for k, span in enumerate(seen) if span not in normal]
+    assert odd, "no read was lengthened after the timeouts"
+    k = odd[0]
+    # the retry, then the rebuilt cycle (position or health span): 1 and 2 bytes longer
+    assert seen[k] in {(a - 1, n + 1) for a, n in normal}, seen[k:k + 2]
+    assert seen[k + 1] in {(a - 2, n + 2) for a, n in normal}, seen[k:k + 2]
+    assert all(span in normal for span in seen[odd[-1] + 1:])  # in step again
+    assert len(seen) - odd[-1] > 200
