@@ -3,12 +3,16 @@
     python3 benchmarks/bench_hardware.py [--seconds 3]
 
 1. Stream rate, unthrottled, for the desk arm (5 servos) and a 12-servo bus at 1 Mbps and
-   4 Mbps, Return Delay Time 0, the sim in its own process (``python3 -m sim --wire-timing``),
-   as a ratio to the wire-time limit computed from the bytes each cycle puts on the wire
-   (target >= 0.8), both as cycles per second over the run and as 1 / the median cycle (the
-   mean includes the times this shared 2-core VM deschedules one of the two busy processes,
-   shown as the stall share); the bare SDK on the same sim for comparison; host CPU per cycle
-   of the streaming thread (median, p95).
+   4 Mbps, Return Delay Time 0, as a ratio to the wire-time limit computed from the bytes each
+   cycle puts on the wire (target >= 0.8). Twice: over sim's in-process port (the real SDK's
+   packets and armik's bus and stream against sim's wire timing, nothing else: armik's own
+   cost), and over a pty to the sim in its own process (``python3 -m sim --wire-timing``),
+   with the bare SDK on the same sim for comparison. Each as cycles per second over the run;
+   as the rate while the host runs the loop (the cycles longer than 3x the median left out:
+   the host stalled the loop, or a reply missed the SDK's ~34 ms timeout; their share of the
+   time is the stall column); and as 1 / the median cycle. Host CPU per cycle of the streaming
+   thread (median, p95). A bare Python loop, run alone before and after, shows how much of its
+   time this host takes away (gaps > 1 ms): a floor under every stall share.
 2. Latency from a new q (``Stream.command``) to the sim's Goal Position at the file's 100 Hz
    (target: median <= one cycle + 1 ms), sim in process so both sides share one clock.
 3. A full scan (IDs 0-252, every baud rate) of a pty bus, seconds.
@@ -82,28 +86,58 @@ def write_toml(cfg: HardwareConfig, path: Path) -> None:
     path.write_text("\n".join(lines))
 
 
-def measure_stream(stream: Stream, n: int, baud: int, seconds: float, fast: bool,
+class Trace:
+    """Every cycle's (I/O, CPU) time while ``on``: the stream's ``trace`` hook."""
+
+    def __init__(self) -> None:
+        self.on = False
+        self.io: list[float] = []
+        self.cpu: list[float] = []
+
+    def __call__(self, io: float, cpu: float) -> None:
+        if self.on:
+            self.io.append(io)
+            self.cpu.append(cpu)
+
+
+def measure_stream(stream: Stream, trace: Trace, n: int, baud: int, seconds: float, fast: bool,
                    warm_s: float) -> dict[str, float]:
     """Command a slowly moving pose every 10 ms (as the viewer does) for ``seconds`` after
-    ``warm_s``; the stream's rate over the run, 1 / its median cycle, CPU and stall share."""
+    ``warm_s``; the stream's rate over the run, while the host runs it, and 1 / its median
+    cycle, against the wire limit; CPU and stall share."""
     q = np.zeros(n)
     time.sleep(warm_s)
-    c0 = stream.stats().cycles
     t0 = time.perf_counter()
+    trace.on = True
+    timeouts = stream.stats().timeouts
     while time.perf_counter() - t0 < seconds:
         q[:] = 0.2 * np.sin(time.perf_counter())
         stream.command(q)
         time.sleep(0.01)
+    trace.on = False
     dt = time.perf_counter() - t0
-    st = stream.stats()
-    cpu = np.fromiter(stream._cpu, float)
-    io = np.fromiter(stream._io, float)
-    rate = (st.cycles - c0) / dt
+    io, cpu = np.array(trace.io), np.array(trace.cpu)
     limit = wire_limit_hz(n, baud, fast)
-    med = 1.0 / np.median(io)  # unthrottled: a cycle's I/O time is its period
-    return {"rate": rate, "limit": limit, "ratio": rate / limit, "cpu_med": 1e3 * np.median(cpu),
-            "cpu_p95": 1e3 * np.percentile(cpu, 95), "timeouts": st.timeouts, "med": med,
-            "ratio_med": med / limit, "stall": stall_share(io)}
+    run = len(io) / dt
+    ok = io[io <= 3 * np.median(io)]  # unthrottled: a cycle's I/O time is its period
+    running = len(ok) / ok.sum()
+    med = 1.0 / np.median(io)
+    return {"rate": run, "limit": limit, "ratio": run / limit, "running": running,
+            "ratio_running": running / limit, "med": med, "ratio_med": med / limit,
+            "stall": stall_share(io), "cpu_med": 1e3 * np.median(cpu),
+            "cpu_p95": 1e3 * np.percentile(cpu, 95),
+            "timeouts": stream.stats().timeouts - timeouts}
+
+
+def host_stalls(seconds: float) -> float:
+    """Share of a bare Python loop's time lost in gaps > 1 ms (the host ran something else)."""
+    lost = 0.0
+    t0 = last = time.perf_counter()
+    while (now := time.perf_counter()) - t0 < seconds:
+        if now - last > 0.001:
+            lost += now - last
+        last = now
+    return lost / seconds
 
 
 def bench_rate(n: int, baud: int, seconds: float, catalog, fast: bool) -> dict[str, float]:  # type: ignore[no-untyped-def]
@@ -112,16 +146,17 @@ def bench_rate(n: int, baud: int, seconds: float, catalog, fast: bool) -> dict[s
         cfg = config(n, baud, 100_000.0, hw)
         write_toml(cfg, hw)
         with SimProcess(hw, args=("--wire-timing",)) as port:
+            trace = Trace()
             with Arm(cfg, catalog, port=port, retries=3) as arm, \
-                    Stream(arm, lost_after=10, fast_read=fast) as stream:
-                out = measure_stream(stream, n, baud, seconds, fast, warm_s=0.3)
+                    Stream(arm, lost_after=10, fast_read=fast, trace=trace) as stream:
+                out = measure_stream(stream, trace, n, baud, seconds, fast, warm_s=0.3)
             out["sdk"], out["sdk_med"] = sdk_rate(port, n, baud, seconds, fast)
     return out
 
 
 def stall_share(periods: np.ndarray) -> float:
-    """Share of the time spent in cycles longer than 3x the median: the host descheduling one
-    of the two busy processes (or a 34 ms SDK timeout), not the protocol."""
+    """Share of the time spent in cycles longer than 3x the median: the host descheduling a
+    busy thread (or a reply that missed the SDK's ~34 ms timeout), not the protocol."""
     med = float(np.median(periods))
     return float(periods[periods > 3 * med].sum() / periods.sum())
 
@@ -136,9 +171,10 @@ def bench_rate_in_process(  # type: ignore[no-untyped-def]
     cfg = config(n, baud, 100_000.0)
     sim = SimBus([SimServo(s.id, s.model) for s in cfg.servos], baud=baud, wire_timing=True)
     handler = sim.in_process_port(clock=time.monotonic)
+    trace = Trace()
     with Arm(cfg, catalog, port="sim://in-process", handler=handler, retries=3) as arm, \
-            Stream(arm, lost_after=10, fast_read=fast) as stream:
-        return measure_stream(stream, n, baud, seconds, fast, warm_s=0.2)
+            Stream(arm, lost_after=10, fast_read=fast, trace=trace) as stream:
+        return measure_stream(stream, trace, n, baud, seconds, fast, warm_s=0.2)
 
 
 def sdk_rate(port: str, n: int, baud: int, seconds: float, fast: bool) -> tuple[float, float]:
@@ -236,32 +272,35 @@ def main() -> None:
     catalog = load_catalog()
 
     load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else []
-    print(f"host: {os.cpu_count()} cores, load average {' '.join(load)}")
-    print("stream rate, unthrottled, sim in its own process with wire timing, RDT 0")
-    print("rate = cycles / seconds; med = 1 / median cycle; stall = share of the time in cycles "
-          "> 3x the median")
-    print(f"{'read':>5} {'servos':>6} {'baud':>9} {'limit Hz':>8} {'rate Hz':>8} {'ratio':>6} "
-          f"{'med Hz':>7} {'ratio':>6} {'stall':>6} {'SDK Hz':>7} {'SDK med':>7} "
-          f"{'/SDK med':>8} {'cpu ms':>7} {'cpu p95':>7} {'timeouts':>8}")
-    for fast in (False, True):
-        for n in (5, 12):
-            for baud in (1_000_000, 4_000_000):
-                r = bench_rate(n, baud, args.seconds, catalog, fast)
-                print(f"{'fast' if fast else 'plain':>5} {n:>6} {baud:>9} {r['limit']:>8.0f} "
-                      f"{r['rate']:>8.0f} {r['ratio']:>6.2f} {r['med']:>7.0f} "
-                      f"{r['ratio_med']:>6.2f} {r['stall']:>6.2f} {r['sdk']:>7.0f} "
-                      f"{r['sdk_med']:>7.0f} {r['med'] / r['sdk_med']:>8.2f} "
-                      f"{r['cpu_med']:>7.3f} {r['cpu_p95']:>7.3f} {r['timeouts']:>8.0f}")
-    print("\nthe same over sim's in-process port (no pty, no second process; wire timing kept)")
-    print(f"{'read':>5} {'servos':>6} {'baud':>9} {'limit Hz':>8} {'rate Hz':>8} {'ratio':>6} "
-          f"{'med Hz':>7} {'ratio':>6} {'cpu ms':>7}")
+    print(f"host: {os.cpu_count()} cores, load average {' '.join(load)}; a bare Python loop "
+          f"alone loses {host_stalls(2.0):.1%} of its time to gaps > 1 ms")
+    print("stream rate, unthrottled, wire timing, RDT 0, as a ratio to the wire limit")
+    print("run = cycles / seconds over the run; running = the same with the cycles > 3x the "
+          "median left out; med = 1 / median cycle; stall = share of the time in those cycles")
+    cols = (f"{'read':>5} {'servos':>6} {'baud':>9} {'limit Hz':>8} {'rate Hz':>8} {'run':>5} "
+            f"{'running':>7} {'med':>5} {'stall':>5} {'timeouts':>8} {'cpu ms':>6} {'p95':>5}")
+
+    def row(fast: bool, n: int, baud: int, r: dict[str, float]) -> str:
+        return (f"{'fast' if fast else 'plain':>5} {n:>6} {baud:>9} {r['limit']:>8.0f} "
+                f"{r['rate']:>8.0f} {r['ratio']:>5.2f} {r['ratio_running']:>7.2f} "
+                f"{r['ratio_med']:>5.2f} {r['stall']:>5.2f} {r['timeouts']:>8.0f} "
+                f"{r['cpu_med']:>6.3f} {r['cpu_p95']:>5.2f}")
+
+    print("\n1. armik's own cost: over sim's in-process port (no pty, no second process)")
+    print(cols)
     for fast in (False, True):
         for n in (5, 12):
             for baud in (1_000_000, 4_000_000):
                 r = bench_rate_in_process(n, baud, args.seconds, catalog, fast)
-                print(f"{'fast' if fast else 'plain':>5} {n:>6} {baud:>9} {r['limit']:>8.0f} "
-                      f"{r['rate']:>8.0f} {r['ratio']:>6.2f} {r['med']:>7.0f} "
-                      f"{r['ratio_med']:>6.2f} {r['cpu_med']:>7.3f}")
+                print(row(fast, n, baud, r))
+    print("\n2. over a pty to the sim in its own process; the bare SDK on the same sim")
+    print(cols + f" {'SDK run':>7} {'SDK med':>7} {'med/SDK med':>11}")
+    for fast in (False, True):
+        for n in (5, 12):
+            for baud in (1_000_000, 4_000_000):
+                r = bench_rate(n, baud, args.seconds, catalog, fast)
+                print(row(fast, n, baud, r) + f" {r['sdk'] / r['limit']:>7.2f} "
+                      f"{r['sdk_med'] / r['limit']:>7.2f} {r['med'] / r['sdk_med']:>11.2f}")
     print(f"(target ratio >= 0.8; limit = baud / (10 * bytes per cycle); bytes per cycle, plain/"
           f"fast: {cycle_bytes(5):.0f}/{cycle_bytes(5, True):.0f} for 5 servos, "
           f"{cycle_bytes(12):.0f}/{cycle_bytes(12, True):.0f} for 12)")
@@ -276,6 +315,7 @@ def main() -> None:
     t, found = bench_scan(catalog)
     print(f"\nfull scan: IDs 0-252 at {len(ALL_BAUDS)} baud rates on a pty: {t:.1f} s, "
           f"{found} of 3 servos found")
+    print(f"host: a bare Python loop alone now loses {host_stalls(2.0):.1%} of its time")
 
 
 if __name__ == "__main__":

@@ -114,7 +114,9 @@ class Stream:
     """Stream ``arm`` (already connected). ``start()`` spawns the thread; ``stop()`` joins it.
 
     ``torque`` says whether torque goes on when the stream starts. ``clock`` is the wall clock
-    [s] (injectable for tests); the loop sleeps with ``sleep``.
+    [s] (injectable for tests); the loop sleeps with ``sleep``. ``trace``, if given, is called
+    in the loop thread with every cycle's I/O and CPU time [s] (benchmarks keep them all;
+    ``stats()`` summarises the last 500).
     """
 
     def __init__(
@@ -127,8 +129,10 @@ class Stream:
         soft_start_deg_s: float = SOFT_START_DEG_S,
         clock: Callable[[], float] = time.perf_counter,
         sleep: Callable[[float], None] = time.sleep,
+        trace: Callable[[float, float], None] | None = None,
     ) -> None:
         self.arm = arm
+        self.trace = trace
         self.period = arm.period_s
         self.lost_after = lost_after
         self.fast_read = arm.config.bus.fast_sync_read if fast_read is None else fast_read
@@ -378,8 +382,11 @@ class Stream:
                 ahead = None
             self._absorb(result, start, pos_spec, health_specs if full else None, vel_spec)
             self._cycles += 1
-            self._io.append(self.clock() - t0)
-            self._cpu.append(time.thread_time() - c0)
+            io, cpu = self.clock() - t0, time.thread_time() - c0
+            self._io.append(io)
+            self._cpu.append(cpu)
+            if self.trace is not None:
+                self.trace(io, cpu)
             next_t += self.period
             delay = next_t - self.clock()
             behind = delay <= 0
