@@ -17,12 +17,12 @@ and Sync Read in one write; ``sync_read``/``sync_write`` are the three in a row.
 
 Status packets carry no sequence number, so a reply that comes after its read timed out would
 be filed under the next read, and every read after it would be one behind (and a stream that
-sends as soon as all replies are in would then talk over the servos). Three guards keep the
-bus in step: bytes already waiting when a packet is sent are discarded (as the C++ SDK's
-``clearPort`` does; the Python one only drains output); a reply of the wrong length is set
-aside as an earlier read's; and after a read that timed out or was corrupt, reads ask for one
-or two bytes more than the caller wants (alternately), so a late reply to the failed read
-cannot have the length of the next one (see :meth:`Bus.prepare`).
+sends as soon as all replies are in would then talk over the servos). The SDK's ``clearPort``
+drops the bytes already waiting when a packet is sent (the port counts them, ``discarded``),
+but a late reply that lands while the next read waits is still taken. So a reply of the wrong
+length is set aside as an earlier read's, and after a read that timed out or was corrupt,
+reads ask for one or two bytes more than the caller wants (alternately), so a late reply to
+the failed read cannot have the length of the next one (see :meth:`Bus.prepare`).
 """
 
 from __future__ import annotations
@@ -136,16 +136,14 @@ class _ExclusivePortHandler(PortHandler):  # type: ignore[misc]
         return len(packet) - len(data)
 
     def clearPort(self) -> None:  # the SDK's method name
-        # Called before every packet is sent. The C++ SDK flushes the input here; the Python
-        # one only drains the output, so a late reply would be read as the next one's. Bytes
-        # waiting now answer nothing that is asked: drop them (a scan keeps them, overheard).
+        # Called before every packet is sent; the SDK's flushes the input. Bytes waiting now
+        # answer nothing that is asked (late replies): count them, and a scan keeps them.
         if self.ser is not None:
             waiting = self.ser.in_waiting
             if waiting:
-                data = self.ser.read(waiting)
-                self.discarded += len(data)
+                self.discarded += waiting
                 if self.overheard is not None:
-                    self.overheard += data
+                    self.overheard += self.ser.read(waiting)
         super().clearPort()
 
     def setPacketTimeout(self, packet_length: int) -> None:  # the SDK's method name

@@ -68,3 +68,21 @@ def test_reads_return_to_their_own_length_once_the_bus_is_in_step(sim_bus):
     assert third.ok and third.value(2, 132, spec) == 3000
     reads = [e for e in sim.log_since(mark) if e.inst == 0x82]
     assert [(e.addr, e.length) for e in reads] == [(132, 4), (132, 4)]
+
+
+def test_a_late_reply_waiting_in_the_port_is_dropped_before_the_next_packet(sim_bus):
+    """The late status is already waiting when a plain read goes out: a unicast read has no
+    length to tell it from its own, so it must be dropped before the read is sent (the SDK's
+    clearPort flushes the input) and the port counts what it dropped."""
+    sim, bus = sim_bus
+    for _ in range(5):  # a loaded host may wake after the late status landed: try again
+        sim.inject(2, LateReplies(LATE_S, count=1))
+        first = bus.sync_read(132, 4, [1, 2], "reading positions")
+        time.sleep(2 * LATE_S)  # the late status is in the port now
+        if set(first.failures) == {2}:
+            break
+        bus.sync_read(132, 4, [1, 2], "reading positions")
+    assert set(first.failures) == {2}
+    assert bus._port.getBytesAvailable() == 15  # servo 2's Present Position status
+    assert bus.read(2, Register.GOAL_POSITION) == 222
+    assert bus.stale_replies == 0 and bus._port.discarded == 15
