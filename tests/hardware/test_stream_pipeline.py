@@ -137,3 +137,18 @@ def test_after_late_replies_the_next_cycles_read_is_rebuilt_to_resynchronise(run
     assert seen[k + 1] in {(a - 2, n + 2) for a, n in normal}, seen[k:k + 2]
     assert all(span in normal for span in seen[odd[-1] + 1:])  # in step again
     assert len(seen) - odd[-1] > 200
+
+
+def test_trace_sees_every_cycle(planar_cfg, catalog):
+    cfg = unthrottled(planar_cfg)
+    seen: list[tuple[float, float]] = []
+    bus = sim_for(cfg)
+    handler = bus.in_process_port(clock=time.monotonic)
+    with Arm(cfg, catalog, port="sim://in-process", handler=handler, retries=3) as arm:
+        stream = Stream(arm, trace=lambda io, cpu: seen.append((io, cpu)))
+        with stream:
+            wait_for(lambda: stream.stats().cycles > 600, 10.0, "cycles")
+        cycles = stream.stats().cycles
+    assert len(seen) == cycles > 600  # more than the 500 that stats() keeps
+    io = np.array(seen)[:, 0]
+    assert np.all(io > 0) and abs(np.median(io) * 1e3 - stream.stats().cycle_ms) < 0.5
