@@ -38,30 +38,36 @@ def sim_bus(catalog, serve):
 def positions_then_goals(sim, bus):
     """Time out a Present Position read (servo 2 answers late), then read Goal Position at
     once: the same size, so servo 2's late Present Position status looks like a Goal Position
-    one."""
-    for _ in range(5):  # a loaded host may wake after the late status landed: try again
+    one. Returns the Goal Position read and the late statuses the bus set aside meanwhile."""
+    for _ in range(5):
         sim.inject(2, LateReplies(LATE_S, count=1))
+        stale = bus.stale_replies
         first = bus.sync_read(132, 4, [1, 2], "reading positions")
-        if set(first.failures) == {2}:
-            break
+        if set(first.failures) == {2} and isinstance(first.failures[2], ServoTimeout):
+            second = bus.sync_read(116, 4, [1, 2], "reading goals")
+            if not any(isinstance(e, ServoTimeout) for e in second.failures.values()):
+                return second, bus.stale_replies - stale
+        # a loaded host woke after the late status landed, or past the second read's
+        # timeout: not the case under test; let the bus settle and try again
         time.sleep(2 * LATE_S)
-        bus.sync_read(132, 4, [1, 2], "reading positions")  # back in step
-    assert set(first.failures) == {2} and isinstance(first.failures[2], ServoTimeout)
-    return bus.sync_read(116, 4, [1, 2], "reading goals")
+        while not bus.sync_read(132, 4, [1, 2], "reading positions").ok:
+            time.sleep(LATE_S)
+    raise AssertionError("could not time the late reply in 5 tries")
 
 
 def test_a_late_reply_is_not_taken_for_the_next_reads(sim_bus):
     sim, bus = sim_bus
-    second = positions_then_goals(sim, bus)
+    second, stale = positions_then_goals(sim, bus)
     spec = bus.spec(1, Register.GOAL_POSITION)
     assert second.ok, second.failures
     assert {sid: second.value(sid, 116, spec) for sid in (1, 2)} == {1: 111, 2: 222}
-    assert bus.stale_replies == 1  # servo 2's late Present Position status, set aside
+    assert stale == 1  # servo 2's late Present Position status, set aside
 
 
 def test_reads_return_to_their_own_length_once_the_bus_is_in_step(sim_bus):
     sim, bus = sim_bus
-    positions_then_goals(sim, bus)
+    second, _ = positions_then_goals(sim, bus)
+    assert second.ok
     mark = sim.log_count
     third = bus.sync_read(132, 4, [1, 2], "reading positions")
     spec = bus.spec(1, Register.PRESENT_POSITION)
@@ -78,9 +84,12 @@ def test_a_late_reply_waiting_in_the_port_is_dropped_before_the_next_packet(sim_
     for _ in range(5):  # a loaded host may wake after the late status landed: try again
         sim.inject(2, LateReplies(LATE_S, count=1))
         first = bus.sync_read(132, 4, [1, 2], "reading positions")
-        time.sleep(2 * LATE_S)  # the late status is in the port now
         if set(first.failures) == {2}:
+            deadline = time.monotonic() + 5.0  # until the late status is in the port
+            while bus._port.getBytesAvailable() < 15 and time.monotonic() < deadline:
+                time.sleep(0.002)
             break
+        time.sleep(2 * LATE_S)  # a loaded host woke after the late status landed: again
         bus.sync_read(132, 4, [1, 2], "reading positions")
     assert set(first.failures) == {2}
     assert bus._port.getBytesAvailable() == 15  # servo 2's Present Position status

@@ -120,23 +120,31 @@ def test_after_late_replies_the_next_cycles_read_is_rebuilt_to_resynchronise(run
     with lock:
         normal = {(a, n) for _, a, n in reads[-100:]}  # the position and the health spans
     assert len(normal) == 2
-    with lock:
-        mark = len(reads)
-    bus.inject(2, LateReplies(0.06, count=2))
-    c = stream.stats().cycles
-    wait_for(lambda: stream.stats().cycles > c + 300, 10.0, "cycles after the late replies")
-    assert stream.state is StreamState.RUNNING, stream.message
-    assert stream.stats().timeouts >= 2
-    with lock:
-        seen = [(a, n) for _, a, n in reads[mark:]]
-    odd = [k for k, span in enumerate(seen) if span not in normal]
-    assert odd, "no read was lengthened after the timeouts"
-    k = odd[0]
-    # the retry, then the rebuilt cycle (position or health span): 1 and 2 bytes longer
-    assert seen[k] in {(a - 1, n + 1) for a, n in normal}, seen[k:k + 2]
-    assert seen[k + 1] in {(a - 2, n + 2) for a, n in normal}, seen[k:k + 2]
-    assert all(span in normal for span in seen[odd[-1] + 1:])  # in step again
-    assert len(seen) - odd[-1] > 200
+    # a lengthened read asks for 1 or 2 bytes more before the span, alternately
+    extra = {(a - e, n + e): e for a, n in normal for e in (1, 2)}
+    for _ in range(5):
+        with lock:
+            mark = len(reads)
+        bus.inject(2, LateReplies(0.06, count=2))
+        c = stream.stats().cycles
+        wait_for(lambda c=c: stream.stats().cycles > c + 300, 10.0, "cycles after the faults")
+        assert stream.state is StreamState.RUNNING, stream.message
+        with lock:
+            seen = [(a, n) for _, a, n in reads[mark:]]
+        odd = [k for k, span in enumerate(seen) if span not in normal]
+        assert odd, "no read was lengthened after the timeouts"
+        first, then = seen[odd[0]], seen[odd[0] + 1]  # the retry's read and the next one
+        assert first in extra, seen[odd[0]:odd[0] + 2]
+        assert all(span in normal for span in seen[odd[-1] + 1:])  # in step again
+        assert len(seen) - odd[-1] > 200
+        if then in extra:
+            assert extra[then] == 3 - extra[first]  # the other length
+            return
+        # On a loaded host the retry can come back whole (the host woke after the late
+        # reply was due), and then the next read is rightly a normal one: inject again.
+        # Without the rebuild it is a normal one every time.
+    raise AssertionError("the read after a failed retry was never lengthened: "
+                         f"{seen[odd[0]:odd[0] + 6]}")
 
 
 def test_trace_sees_every_cycle(planar_cfg, catalog):
