@@ -7,63 +7,50 @@ q to the link and draws the link's present pose as the translucent ghost.
 
 from __future__ import annotations
 
-from typing import Any
-
 from armik.control.io import ArmLink
 from armik.viewer.extension import BaseExtension, ViewerContext
 from armik.viewer.input import Action
 
 
 class MirrorExtension(BaseExtension):
-    """T torque on/off, E emergency stop, G follow mode; HUD with rate, latency, servo health."""
+    """T torque on/off, E emergency stop, G follow mode; HUD with rate, latency, servo health.
+    The app itself sends the pose, posts the link's messages and follows the arm in follow
+    mode (see :class:`~armik.viewer.extension.ViewerContext`)."""
 
     def __init__(self, link: ArmLink) -> None:
         self.link = link
-        self.following = False
-        self._last_message = ""
         self.quit = False  # set from a signal handler: leave the window loop at the next frame
 
     def on_action(self, action: Action, ctx: ViewerContext) -> bool:
         if action is Action.EMERGENCY_STOP:
-            self.following = False
             self.link.emergency_stop()
             ctx.notify("EMERGENCY STOP: torque off on every servo (T switches it back on)", 6.0)
             return True
         if action is Action.TOGGLE_TORQUE:
             on = not self.link.status().torque_on
             if on:
-                self.following = False
-                self._start_from_present(ctx)
+                # put the on-screen pose where the arm is, so torque-on does not pull it away
+                present = self.link.read()
+                if present is not None:
+                    ctx.session.set_q(present, record=False)
             self.link.set_torque(on)
             ctx.notify("torque on: the arm follows the screen (soft start)" if on else
                        "torque off: an unbraked arm falls; support it")
             return True
         if action is Action.TOGGLE_FOLLOW:
-            self.following = not self.following
-            self.link.set_follow(self.following)
-            ctx.notify("follow: torque off, move the arm by hand" if self.following else
+            following = not self.link.status().following
+            self.link.set_follow(following)
+            ctx.notify("follow: torque off, move the arm by hand" if following else
                        "follow off: torque stays off until T")
             return True
         return False
 
-    def _start_from_present(self, ctx: ViewerContext) -> None:
-        """Put the on-screen pose where the arm is, so torque-on does not pull it elsewhere."""
-        present = self.link.read()
-        if present is not None:
-            _set_q(ctx.session, present)
-
     def update(self, dt: float, ctx: ViewerContext) -> None:
         if self.quit:
             ctx.quit_requested = True
-        if self.following:
-            self._start_from_present(ctx)
-        message = self.link.status().message
-        if message and message != self._last_message:
-            ctx.notify(message, 8.0)
-        self._last_message = message
 
     def hud_lines(self, ctx: ViewerContext) -> list[str]:
-        st = self.link.status()
+        st = ctx.link_status if ctx.link_status is not None else self.link.status()
         mode = "FOLLOW" if st.following else ("torque on" if st.torque_on else "torque off")
         cpu = st.extra.get("cpu_ms", float("nan"))
         lines = [f"bus {st.rate_hz:.0f} Hz  latency {st.latency_ms:.1f} ms  cpu {cpu:.2f} ms/cycle"
@@ -80,11 +67,3 @@ class MirrorExtension(BaseExtension):
     def help_lines(self) -> list[tuple[str, str]]:
         return [("T", "torque on / off (servos)"), ("E", "emergency stop: torque off now"),
                 ("G", "follow: torque off, the model follows the arm moved by hand")]
-
-
-def _set_q(session: Any, q: Any) -> None:
-    setter = getattr(session, "set_q", None)
-    if setter is not None:
-        setter(q, record=False)
-    else:  # pragma: no cover - older sessions
-        session.q = q

@@ -110,7 +110,6 @@ class ViewerApp:
         self.hover_dirty = False
         self._screenshot_requested = False
         self._last_sent: np.ndarray | None = None
-        self._link_status: Any = None
         self._last_link_message = ""
         self._t0 = 0.0
         self._t_last = 0.0
@@ -384,14 +383,14 @@ class ViewerApp:
         mode (torque off, arm moved by hand) the pose follows the arm instead."""
         if self.link is None:
             return
-        self._link_status = self.link.status()
-        message = self._link_status.message
+        status = self.ctx.link_status = self.link.status()
+        message = status.message
         if message and message != self._last_link_message:
             self.ctx.notify(message, LINK_MESSAGE_S)
         self._last_link_message = message
         present = self.link.read()
         present = None if present is None else np.asarray(present, dtype=np.float64)
-        if self._link_status.following:
+        if status.following:
             if present is not None:
                 self.session.set_q(present, record=False)
         else:
@@ -419,7 +418,7 @@ class ViewerApp:
             else:
                 lines += ext_lines
         self.status_lines = details
-        st = self._link_status
+        st = self.ctx.link_status
         if self.link is not None and st is not None:
             # st.message is shown (wrapped, collapsed, fading) in the message box; a healthy
             # link's line sits in the panel's status section, a lost one in the HUD

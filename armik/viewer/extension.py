@@ -31,7 +31,7 @@ from armik.viewer.input import Action
 from armik.viewer.messages import Message, active, post, remember
 
 if TYPE_CHECKING:
-    from armik.control.io import ArmLink
+    from armik.control.io import ArmLink, LinkStatus
     from armik.control.session import PosingSession
 
 
@@ -45,6 +45,9 @@ class ViewerContext:
     * ``renderer``: the :class:`armik.viewer.render.Renderer` (GL drawing helpers: lines, points,
       ``draw_model(model, q, ...)`` for ghosts and skins).
     * ``link``: the :class:`~armik.control.io.ArmLink` given to ``run_viewer``, or None.
+    * ``link_status``: ``link.status()``, fetched once per frame by the app (before
+      ``update``), or None without a link. The app also posts the link's message and, in
+      follow mode, sets the session's q to the link's present pose.
     * ``frame_size``: the window's (width, height) [px].
     * ``time``: seconds since the viewer started (the app owns the clock).
     * ``ghost_q``: a second pose drawn translucent (the present pose of ``link`` by default);
@@ -57,6 +60,7 @@ class ViewerContext:
     camera: Camera
     renderer: Any = None
     link: ArmLink | None = None
+    link_status: LinkStatus | None = None
     frame_size: tuple[int, int] = (960, 540)
     time: float = 0.0
     ghost_q: np.ndarray | None = None

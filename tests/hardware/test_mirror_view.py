@@ -31,40 +31,46 @@ class Session:
         self.q = np.array(q, dtype=float)
 
 
-def test_keys_hud_and_follow(planar_cfg, catalog, serve):
+@pytest.fixture
+def planar_mirror(planar_cfg, catalog, serve):
+    """(model, sim bus, link): planar3 streamed to a sim bus on a pty."""
     model = armik.load_model("planar3")
     bus = sim_for(planar_cfg)
     port = serve(bus)
     with Arm(planar_cfg, catalog, port=port, retries=5) as arm, \
             Stream(arm, lost_after=5) as stream:
-        link = HardwareLink(stream, [0, 1, 2], model.dof)
-        ext = MirrorExtension(link)
-        ctx = ViewerContext(session=Session(model.dof), camera=Camera(), link=link)
-        wait_for(lambda: link.status().torque_on and link.status().rate_hz > 0, 5, "streaming")
-        wait_for(lambda: link.status().servos[0].temperature_c is not None, 5, "health")
-        hud = ext.hud_lines(ctx)
-        assert hud[0].startswith("bus ") and "torque on" in hud[0]
-        assert hud[1].split()[:2] == ["1", "j1"] and hud[1].split()[3] == "C"
-        assert len(hud) == 4
+        yield model, bus, HardwareLink(stream, [0, 1, 2], model.dof)
 
-        assert ext.on_action(Action.EMERGENCY_STOP, ctx)
-        assert not any(bus.servo(i).torque_on for i in planar_cfg.ids)
-        assert "EMERGENCY STOP" in ctx.active_messages()[-1]
 
-        assert ext.on_action(Action.TOGGLE_FOLLOW, ctx)
-        bus.servo(3).move_by_hand(512)  # 45 deg by hand
-        wait_for(lambda: (ext.update(0.02, ctx), abs(ctx.session.q[2] - np.pi / 4) < 2e-3)[1],
-                 5, "the on-screen model to follow the arm")
-        assert "FOLLOW" in ext.hud_lines(ctx)[0]
+def test_keys_hud_and_follow(planar_cfg, planar_mirror):
+    model, bus, link = planar_mirror
+    ext = MirrorExtension(link)
+    ctx = ViewerContext(session=Session(model.dof), camera=Camera(), link=link)
+    wait_for(lambda: link.status().torque_on and link.status().rate_hz > 0, 5, "streaming")
+    wait_for(lambda: link.status().servos[0].temperature_c is not None, 5, "health")
+    hud = ext.hud_lines(ctx)
+    assert hud[0].startswith("bus ") and "torque on" in hud[0]
+    assert hud[1].split()[:2] == ["1", "j1"] and hud[1].split()[3] == "C"
+    assert len(hud) == 4
 
-        assert ext.on_action(Action.TOGGLE_TORQUE, ctx)  # torque on from where the arm is
-        wait_for(lambda: all(bus.servo(i).torque_on for i in planar_cfg.ids), 5, "torque on")
-        for _ in range(20):
-            link.send(ctx.session.q)
-            time.sleep(0.01)
-        assert abs(bus.servo(3).read_register("Goal Position") - (2048 + 512)) <= 1
-        assert not ext.on_action(Action.QUIT, ctx)
-        assert [k for k, _ in ext.help_lines()] == ["T", "E", "G"]
+    assert ext.on_action(Action.EMERGENCY_STOP, ctx)
+    assert not any(bus.servo(i).torque_on for i in planar_cfg.ids)
+    assert "EMERGENCY STOP" in ctx.active_messages()[-1]
+
+    assert ext.on_action(Action.TOGGLE_FOLLOW, ctx)
+    bus.servo(3).move_by_hand(512)  # 45 deg by hand
+    # the viewer sets its pose to link.read() in follow mode (the window test below)
+    wait_for(lambda: abs(link.read()[2] - np.pi / 4) < 2e-3, 5, "the link to follow the arm")
+    assert "FOLLOW" in ext.hud_lines(ctx)[0]
+
+    assert ext.on_action(Action.TOGGLE_TORQUE, ctx)  # torque on from where the arm is
+    wait_for(lambda: all(bus.servo(i).torque_on for i in planar_cfg.ids), 5, "torque on")
+    for _ in range(20):
+        link.send(ctx.session.q)
+        time.sleep(0.01)
+    assert abs(bus.servo(3).read_register("Goal Position") - (2048 + 512)) <= 1
+    assert not ext.on_action(Action.QUIT, ctx)
+    assert [k for k, _ in ext.help_lines()] == ["T", "E", "G"]
 
 
 def key(k):
@@ -74,7 +80,7 @@ def key(k):
     pygame.event.post(pygame.event.Event(pygame.KEYUP, key=k, mod=0, unicode=""))
 
 
-def test_real_viewer_window_mirrors_to_the_sim(planar_cfg, catalog, serve, monkeypatch):
+def test_real_viewer_window_mirrors_to_the_sim(planar_cfg, planar_mirror, monkeypatch):
     """The viewer app on SDL's offscreen driver with the real link: slider pose reaches the
     servos, E / T / G keys act on them, the HUD carries the bus lines."""
     import pygame
@@ -82,44 +88,39 @@ def test_real_viewer_window_mirrors_to_the_sim(planar_cfg, catalog, serve, monke
     from armik.viewer.app import ViewerApp
 
     monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
-    model = armik.load_model("planar3")
-    bus = sim_for(planar_cfg)
-    port = serve(bus)
-    with Arm(planar_cfg, catalog, port=port, retries=5) as arm, \
-            Stream(arm, lost_after=5) as stream:
-        link = HardwareLink(stream, [0, 1, 2], model.dof)
-        app = ViewerApp([model], link=link, extensions=[MirrorExtension(link)])
-        with app:
-            app.frame(1 / 60)
-            app.session.set_entry(1, np.radians(20.0))
-            want = 2048 + round(20 / 360 * 4096)
+    model, bus, link = planar_mirror
+    app = ViewerApp([model], link=link, extensions=[MirrorExtension(link)])
+    with app:
+        app.frame(1 / 60)
+        app.session.set_entry(1, np.radians(20.0))
+        want = 2048 + round(20 / 360 * 4096)
 
-            def frame_until(cond):
-                for _ in range(400):
-                    app.frame(1 / 60)
-                    if cond():
-                        return True
-                    time.sleep(0.005)
-                return False
+        def frame_until(cond):
+            for _ in range(400):
+                app.frame(1 / 60)
+                if cond():
+                    return True
+                time.sleep(0.005)
+            return False
 
-            assert frame_until(lambda: bus.servo(2).read_register("Goal Position") == want)
-            assert frame_until(lambda: app.ctx.ghost_q is not None
-                               and abs(app.ctx.ghost_q[1] - np.radians(20)) < 3e-3)
-            top, _ = app.hud_text()
-            assert any(line.startswith("bus ") and "torque on" in line for line in top)
-            key(pygame.K_e)
-            app.frame(1 / 60)
-            assert not any(bus.servo(i).torque_on for i in planar_cfg.ids)
-            key(pygame.K_t)
-            assert frame_until(lambda: all(bus.servo(i).torque_on for i in planar_cfg.ids))
-            key(pygame.K_g)
-            bus_moved = False
+        assert frame_until(lambda: bus.servo(2).read_register("Goal Position") == want)
+        assert frame_until(lambda: app.ctx.ghost_q is not None
+                           and abs(app.ctx.ghost_q[1] - np.radians(20)) < 3e-3)
+        top, _ = app.hud_text()
+        assert any(line.startswith("bus ") and "torque on" in line for line in top)
+        key(pygame.K_e)
+        app.frame(1 / 60)
+        assert not any(bus.servo(i).torque_on for i in planar_cfg.ids)
+        key(pygame.K_t)
+        assert frame_until(lambda: all(bus.servo(i).torque_on for i in planar_cfg.ids))
+        key(pygame.K_g)
+        bus_moved = False
 
-            def followed():
-                nonlocal bus_moved
-                if not bus_moved and not any(bus.servo(i).torque_on for i in planar_cfg.ids):
-                    bus.servo(1).move_by_hand(-256)  # -22.5 deg
-                    bus_moved = True
-                return bus_moved and abs(app.session.q[0] - np.radians(-22.5)) < 3e-3
+        def followed():
+            nonlocal bus_moved
+            if not bus_moved and not any(bus.servo(i).torque_on for i in planar_cfg.ids):
+                bus.servo(1).move_by_hand(-256)  # -22.5 deg
+                bus_moved = True
+            return bus_moved and abs(app.session.q[0] - np.radians(-22.5)) < 3e-3
 
-            assert frame_until(followed)
+        assert frame_until(followed)
