@@ -50,7 +50,7 @@ class MirrorExtension(BaseExtension):
             ctx.quit_requested = True
 
     def hud_lines(self, ctx: ViewerContext) -> list[str]:
-        st = ctx.link_status if ctx.link_status is not None else self.link.status()
+        st = ctx.status() or self.link.status()
         mode = "FOLLOW" if st.following else ("torque on" if st.torque_on else "torque off")
         cpu = st.extra.get("cpu_ms", float("nan"))
         lines = [f"bus {st.rate_hz:.0f} Hz  latency {st.latency_ms:.1f} ms  cpu {cpu:.2f} ms/cycle"

@@ -77,6 +77,13 @@ class ViewerContext:
         self.messages[:] = post(active(self.messages, self.time), text, self.time, seconds)
         self.history[:] = remember(self.history, self.messages[-1:])
 
+    def status(self) -> LinkStatus | None:
+        """This frame's :attr:`link_status` (asked of the link if no frame has fetched it yet,
+        e.g. outside the app), or None without a link."""
+        if self.link_status is None and self.link is not None:
+            return self.link.status()
+        return self.link_status
+
     def active_messages(self) -> list[str]:
         """The full text of every message still shown, oldest first."""
         self.messages[:] = active(self.messages, self.time)

@@ -236,7 +236,8 @@ class TimelineExtension(BaseExtension):
             span = "no keys yet (K adds one at the playhead)"
         loop = ", loop" if self.loop else ""
         follow = ""
-        if ctx.link_status is not None and ctx.link_status.following:
+        status = ctx.status()
+        if status is not None and status.following:
             follow = " | K takes the servos' pose"
         return [f"clip: {span} | t = {self.playhead:.2f} s, {state}{loop}{follow}"]
 
