@@ -304,10 +304,9 @@ class Bus:
         self.retries = retries
         self._lock = threading.RLock()
         self._in_flight: Exchange | None = None  # a sent sync read whose replies are due
-        # After a read that timed out or was corrupt, reads are lengthened (1 or 2 bytes,
-        # alternately) until one comes back whole: see prepare().
-        self._resync = False
-        self._resyncs = 0
+        # Bytes the next read asks for beyond what it wants: 0 while the bus is in step; after
+        # a read that timed out or was corrupt 1, then 2, 1, ... until one comes back whole.
+        self._extra = 0
         #: Replies set aside because their length was an earlier read's (late replies).
         self.stale_replies = 0
         self._port: Any = None
@@ -599,7 +598,7 @@ class Bus:
         frozen = None
         if read is not None:
             address, size, ids, fast, what = read
-            extra = 1 + self._resyncs % 2 if self._resync else 0
+            extra = self._extra
             skip = min(extra, address)
             frozen = _Read(address - skip, size + extra, tuple(ids), fast, what, skip, size)
             result = self._ph.syncReadTx(staging, frozen.address, frozen.size, list(ids),
@@ -652,9 +651,7 @@ class Bus:
         read = exchange.read
         result = (self._receive_fast if read.fast else self._receive_plain)(read)
         lost = any(isinstance(e, _RETRYABLE) for e in result.failures.values())
-        if lost and self._resync:
-            self._resyncs += 1  # the next read gets the other length
-        self._resync = lost
+        self._extra = (3 - self._extra if self._extra else 1) if lost else 0
         exchange.result = result
 
     def _receive_plain(self, read: _Read) -> SyncRead:
