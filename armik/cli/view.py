@@ -55,10 +55,9 @@ def default_extensions(directory: str) -> list[object]:
     """The viewer extensions ``armik view`` runs with: the animation timeline (K, Enter, ...),
     F9 window recording, and skins (V)."""
     from armik.viewer.skin_view import SkinExtension
-    from armik.viewer.timeline import TimelineExtension
-    from armik.viewer.video import RecordingExtension
+    from armik.viewer.timeline import anim_extensions
 
-    return [TimelineExtension(directory=directory), RecordingExtension(directory), SkinExtension()]
+    return [*anim_extensions(directory=directory), SkinExtension()]
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from armik.core.spec import JointKind
+from armik.core.transforms import axis_angle_matrix
 from armik.viewer.camera import Camera
 from armik.viewer.render import BONE, GHOST, HIGHLIGHT, LIMIT_ARC, Renderer, model_bounds
 
@@ -90,12 +91,6 @@ def bone_segments(model: Any, poses: dict[str, np.ndarray]) -> np.ndarray:
     return np.asarray(segs, dtype=np.float64).reshape(-1, 2, 3)
 
 
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = axis / np.linalg.norm(axis)
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
-
-
 def limit_segments(
     model: Any, poses: dict[str, np.ndarray], q: np.ndarray, entry: Any, radius: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -106,8 +101,6 @@ def limit_segments(
     link, towards its first child joint). Prismatic: the slide from
     lower to upper along the axis, and a tick at the current value. Ball and others: empty.
     """
-    from armik.core.spec import JointKind
-
     empty = np.zeros((0, 2, 3))
     joint = next((j for j in model.joints if j.name == entry.joint), None)
     if joint is None or joint.kind not in (JointKind.REVOLUTE, JointKind.PRISMATIC):
@@ -126,7 +119,7 @@ def limit_segments(
         side = 0.15 * radius * side / np.linalg.norm(side)
         tick = np.array([[T[:3, 3] - side, T[:3, 3] + side]])
         return rail, tick
-    R0 = T[:3, :3] @ _rotation(axis_l, -value)  # the joint frame at angle 0
+    R0 = T[:3, :3] @ axis_angle_matrix(axis_l, -value)  # the joint frame at angle 0
     ref = np.zeros(3)
     for j in model.joints:
         if j.parent == joint.child:
@@ -141,9 +134,9 @@ def limit_segments(
     o = T[:3, 3]
     n = max(8, int(abs(entry.upper - entry.lower) / 0.1))
     angles = np.linspace(entry.lower, entry.upper, n + 1)
-    pts = np.array([o + R0 @ (_rotation(axis_l, t) @ ref) for t in angles])
+    pts = np.array([o + R0 @ (axis_angle_matrix(axis_l, t) @ ref) for t in angles])
     arc = np.stack([pts[:-1], pts[1:]], axis=1)
-    tip = R0 @ (_rotation(axis_l, value) @ ref)
+    tip = R0 @ (axis_angle_matrix(axis_l, value) @ ref)
     needle = np.array([[o + 0.8 * tip, o + 1.25 * tip]])  # a gauge mark across the arc
     return arc, needle
 
