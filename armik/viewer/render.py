@@ -103,7 +103,6 @@ class Renderer:
 
     def __init__(self) -> None:
         self._lists: dict[str, int] = {}
-        self._items: dict[tuple[LinkSpec, ...], tuple[DrawItem, ...]] = {}
         # per links object (by identity; the object is kept so its id stays unique)
         self._links: dict[int, tuple[Sequence[LinkSpec], tuple[LinkDraw, ...], int]] = {}
         self._link_lists: dict[tuple[int, int, str, bool], int] = {}
@@ -156,16 +155,9 @@ class Renderer:
             self._link_lists[k] = lst
         return lst
 
-    def items_for(self, links: Sequence[LinkSpec]) -> tuple[DrawItem, ...]:
-        key = tuple(links)
-        items = self._items.get(key)
-        if items is None:
-            items = self._items[key] = draw_items(key)
-        return items
-
     # ------------------------------------------------------------------ frame
     def begin_frame(self, camera: Camera, size: tuple[int, int]) -> None:
-        """Clear, draw the background gradient, set projection, view and lights."""
+        """Clear to the background colour, set projection, view and lights."""
         self.camera, self.size = camera, size
         w, h = size
         GL.glViewport(0, 0, w, h)

@@ -75,9 +75,6 @@ class FreeArea:
     def height(self) -> float:
         return max(1.0, self.bottom - self.top)
 
-    def contains(self, x: float, y: float) -> bool:
-        return self.left <= x <= self.right and self.top <= y <= self.bottom
-
 
 @dataclass(frozen=True)
 class Layout:
@@ -251,12 +248,10 @@ def frame_in(
     return best
 
 
-def default_camera_for(
-    model: Any, size: tuple[int, int], panel_width: int = 0, layout: Layout | None = None
-) -> Camera:
+def default_camera_for(model: Any, size: tuple[int, int], panel_width: int = 0) -> Camera:
     """A camera keeping all of ``model`` in view, at rest and across its joint range, in the
-    window's free area (left of the panel, clear of the HUD and timeline in ``layout``)."""
-    return default_view(model, size, layout or Layout(panel_width=panel_width))[0]
+    window's free area (left of a panel ``panel_width`` [px] wide)."""
+    return default_view(model, size, Layout(panel_width=panel_width))[0]
 
 
 def default_view(model: Any, size: tuple[int, int], layout: Layout) -> tuple[Camera, FreeArea]:
