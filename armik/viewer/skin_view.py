@@ -180,7 +180,7 @@ class SkinExtension(BaseExtension):
     def _current(self, ctx: ViewerContext) -> SkinMesh | None:
         mesh = self.mesh_for(ctx.session.model)
         if mesh is not None:
-            mesh.update(ctx.session.model.forward(ctx.session.q))
+            mesh.update(ctx.session.poses())  # the frame's FK, computed once per q
         return mesh
 
     def pick(self, ray: Any, ctx: ViewerContext) -> SkinHit | None:

@@ -33,7 +33,8 @@ def offscreen():
 
 
 def _ctx(model, q, camera=None):
-    session = SimpleNamespace(model=model, q=np.asarray(q, dtype=float))
+    q = np.asarray(q, dtype=float)
+    session = SimpleNamespace(model=model, q=q, poses=lambda: model.forward(q))
     return ViewerContext(session=session, camera=camera or default_camera(model, SIZE),
                          frame_size=SIZE)
 
