@@ -130,6 +130,8 @@ class PosingSession:
         self.model = model
         self.entries: tuple[QEntry, ...] = q_entries(self.model)
         self.q = np.asarray(self.model.rest_pose(), dtype=np.float64).copy()
+        self._poses_key: bytes | None = None  # the q of the cached poses (this model's)
+        self._poses: dict[str, np.ndarray] = {}
         self.pins: list[armik.Pin] = []
         self.selected_pin: int | None = None
         self.selected_link: str | None = None
@@ -254,8 +256,8 @@ class PosingSession:
     def poses(self) -> dict[str, np.ndarray]:
         """World transform of every link at the current q, computed once per (model, q): the
         renderer, picking, pins and extensions all ask for it each frame. Do not modify it."""
-        key = (id(self.model), self.q.tobytes())
-        if getattr(self, "_poses_key", None) != key:
+        key = self.q.tobytes()
+        if self._poses_key != key:
             self._poses = self.model.forward(self.q)
             self._poses_key = key
         return self._poses

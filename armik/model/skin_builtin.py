@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from armik.core.autoweights import box_distances, weights_from_distances
+from armik.core.autoweights import automatic_weights, box_distances, weights_from_distances
 from armik.core.mesh import TriMesh, merge, superellipsoid, tube, vertex_normals
 from armik.core.skinning import MAX_INFLUENCES, Influences, Skin, SkinMethod
 from armik.core.spec import DEFAULT_COLOR, Geometry, JointSpec, LinkSpec, ShapeKind
@@ -337,8 +337,6 @@ def twist_demo(angle: float, *, length: float = 0.3, radius: float = 0.06,
                 [radius] * 3, around=32, spacing=radius / 6.0)
     a = np.array([[0.0, 0.0, z0], [0.0, 0.0, z0 + length]])
     b = np.array([[0.0, 0.0, z0 + length], [0.0, 0.0, z0 + 2 * length]])
-    from armik.core.autoweights import automatic_weights
-
     bind = np.stack([np.eye(4), np.eye(4)])
     bind[:, :3, 3] = a
     skin = Skin(mesh.vertices, vertex_normals(mesh.vertices, mesh.faces), mesh.faces,
