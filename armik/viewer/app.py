@@ -28,7 +28,14 @@ from armik.viewer.input import (
 )
 from armik.viewer.messages import ShownLine
 from armik.viewer.messages import layout as message_layout
-from armik.viewer.views import Layout, default_view, frame_in, framing_points, lens_shifts
+from armik.viewer.views import (
+    Layout,
+    default_view,
+    frame_in,
+    framing,
+    framing_points,
+    lens_shifts,
+)
 
 #: The key hint under the messages.
 HINT = "H help   Space FK/IK   right-drag orbit   middle-drag pan   wheel zoom   F frame"
@@ -116,6 +123,7 @@ class ViewerApp:
         self.status_lines: list[str] = []  # extensions' detail lines (side panel "status")
         self._auto_camera: Camera | None = None  # the default view, until the user moves it
         self._auto_frames = 0  # frames left in which the default view follows the layout
+        self._framed: tuple[Any, tuple[Camera, np.ndarray]] | None = None  # (model, framing)
         self.ctx = ViewerContext(session=self.session, camera=Camera(), link=link)
 
     # ------------------------------------------------------------------ lifecycle
@@ -256,11 +264,19 @@ class ViewerApp:
             if win is not None and win.active:
                 self.ui.rects.append((win.pos.x, win.pos.y, win.size.x, win.size.y))
 
+    def _framing(self) -> tuple[Camera, np.ndarray]:
+        """views.framing of the session's model, kept while the model stays (49 FK poses)."""
+        model = self.session.model
+        if self._framed is None or self._framed[0] is not model:
+            self._framed = (model, framing(model))
+        return self._framed[1]
+
     def reset_view(self) -> None:
         """The default view of the model (Home, model switch): the model at rest and across
         its joint range in the free area; it follows the layout for the next two frames
         (until the HUD and timeline have been measured) unless the user moves it."""
-        self.camera, _ = default_view(self.session.model, self.size, self.layout())
+        self.camera, _ = default_view(self.session.model, self.size, self.layout(),
+                                      self._framing())
         self._auto_camera = self.camera
         self._auto_frames = 2
 
@@ -269,7 +285,8 @@ class ViewerApp:
             return
         self._auto_frames -= 1
         if self.camera is self._auto_camera:
-            self.camera, _ = default_view(self.session.model, self.size, self.layout())
+            self.camera, _ = default_view(self.session.model, self.size, self.layout(),
+                                          self._framing())
             self._auto_camera = self.camera
 
     def dispatch(self, action: Action) -> None:

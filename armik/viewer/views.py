@@ -254,8 +254,20 @@ def default_camera_for(model: Any, size: tuple[int, int], panel_width: int = 0) 
     return default_view(model, size, Layout(panel_width=panel_width))[0]
 
 
-def default_view(model: Any, size: tuple[int, int], layout: Layout) -> tuple[Camera, FreeArea]:
-    """:func:`default_camera_for` and the free area it frames the model in (clear of the HUD
-    box, :meth:`Layout.hud_area`, in every case)."""
+def framing(model: Any) -> tuple[Camera, np.ndarray]:
+    """What the default view takes from ``model``: its direction (as a camera) and
+    :func:`framing_boxes`. It depends on the model only (49 FK poses): compute it once per
+    model and pass it to :func:`default_view`."""
     yaw, pitch = view_direction(motion_normal(model))
-    return frame_in(Camera(yaw=yaw, pitch=pitch), framing_boxes(model), size, layout)
+    return Camera(yaw=yaw, pitch=pitch), framing_boxes(model)
+
+
+def default_view(
+    model: Any, size: tuple[int, int], layout: Layout,
+    framed: tuple[Camera, np.ndarray] | None = None,
+) -> tuple[Camera, FreeArea]:
+    """:func:`default_camera_for` and the free area it frames the model in (clear of the HUD
+    box, :meth:`Layout.hud_area`, in every case). ``framed``: :func:`framing` of ``model``,
+    if the caller keeps it."""
+    camera, boxes = framing(model) if framed is None else framed
+    return frame_in(camera, boxes, size, layout)
