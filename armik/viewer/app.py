@@ -26,7 +26,7 @@ from armik.viewer.input import (
     translate,
     translate_pointer,
 )
-from armik.viewer.messages import ShownLine
+from armik.viewer.messages import MESSAGE_ROOM, ShownLine
 from armik.viewer.messages import layout as message_layout
 from armik.viewer.views import (
     Layout,
@@ -41,8 +41,6 @@ from armik.viewer.views import (
 HINT = "H help   Space FK/IK   right-drag orbit   middle-drag pan   wheel zoom   F frame"
 #: Message lines shown at once (over the key hint); more are in the help overlay's history.
 MESSAGE_LINES = 3
-#: Height kept free at the bottom for the message box [px] (the timeline keeps the same).
-MESSAGE_ROOM = 96.0
 #: imgui windows of extensions that sit along the bottom edge (the animation timeline).
 BOTTOM_WINDOWS = ("##armik-timeline",)
 #: How long a message from the arm link stays [s].
@@ -178,9 +176,9 @@ class ViewerApp:
         self.ctx.camera = cam
 
     def panel_width(self) -> int:
-        from armik.viewer.panel import PANEL_WIDTH
+        from armik.viewer.panel import PANEL_ROOM
 
-        return PANEL_WIDTH + 16 if self.use_ui else 0
+        return PANEL_ROOM if self.use_ui else 0
 
     def _model_changed(self, *, notify_extensions: bool = True) -> None:
         import pygame

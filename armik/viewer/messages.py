@@ -20,6 +20,9 @@ FADE_S = 1.0  #: seconds over which a message fades out before it expires
 MAX_WRAP_LINES = 2  #: lines one message may take in the box before it is elided
 HISTORY = 20  #: messages kept (full text) for the help overlay
 ELLIPSIS = "\u2026"
+#: Height kept free at the bottom of the window for the message box [px] (the 3-D view's
+#: framing and the animation timeline keep clear of it).
+MESSAGE_ROOM = 96.0
 
 Measure = Callable[[str], float]
 

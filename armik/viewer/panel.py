@@ -15,7 +15,11 @@ from typing import Any
 from armik.core.spec import JointKind
 from armik.viewer.input import MODEL_ACTIONS, Action
 
-PANEL_WIDTH = 300  # armik.viewer.timeline keeps RIGHT_ROOM = PANEL_WIDTH + 16 free
+PANEL_WIDTH = 300
+#: What the panel takes from the window's right edge, margins included [px].
+PANEL_ROOM = PANEL_WIDTH + 16
+#: The panel's imgui window (extensions append sections to it).
+PANEL_WINDOW = "armik"
 SELECTED = (1.0, 0.75, 0.3, 1.0)
 DIM = (0.62, 0.65, 0.70, 1.0)
 
@@ -58,7 +62,7 @@ def draw_panel(
     imgui.set_next_window_size(imgui.ImVec2(PANEL_WIDTH, h - 16), imgui.Cond_.always)
     imgui.set_next_window_bg_alpha(0.82)
     flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
-    expanded, _ = imgui.begin("armik", None, flags)
+    expanded, _ = imgui.begin(PANEL_WINDOW, None, flags)
     ui.remember_window()
     if not expanded:
         imgui.end()

@@ -24,11 +24,11 @@ from armik.core.mesh import ray_intersect
 from armik.core.skinning import Skin, SkinMethod
 from armik.viewer.extension import BaseExtension, ViewerContext
 from armik.viewer.input import Action
+from armik.viewer.panel import PANEL_WINDOW
 
 SKIN_COLOR = (0.87, 0.70, 0.58, 1.0)
 SKIN_ALPHA_OVER_SKELETON = 0.42
 BUILTIN_SKINS = ("hand", "humanoid")
-PANEL_WINDOW = "armik"  # the viewer's side panel (armik.viewer.panel); imgui appends to it
 
 
 class SkinDisplay(Enum):

@@ -26,6 +26,8 @@ from armik.errors import ArmikError
 from armik.model.clipfile import empty_clip, load_clip, save_clip
 from armik.viewer.extension import BaseExtension, ViewerContext
 from armik.viewer.input import Action
+from armik.viewer.messages import MESSAGE_ROOM
+from armik.viewer.panel import PANEL_ROOM
 
 FRAME = 1.0 / 30.0  # scrub / key-move step [s]
 COARSE = 1.0  # Shift scrub step [s]
@@ -287,10 +289,6 @@ _HANDLERS = {
 
 PANEL_H = 64.0
 BAR_H = 22.0
-#: Room kept free under the timeline for the viewer's bottom-left messages [px], and on the
-#: right for its joint panel (armik.viewer.panel.PANEL_WIDTH + margins).
-BOTTOM_ROOM = 96.0
-RIGHT_ROOM = 316.0
 
 
 def _draw_timeline(ext: TimelineExtension, ctx: ViewerContext) -> None:
@@ -302,8 +300,8 @@ def _draw_timeline(ext: TimelineExtension, ctx: ViewerContext) -> None:
 
     clip = ext.clip_for(ctx)
     w, h = ctx.frame_size
-    width = max(200.0, w - RIGHT_ROOM - 8.0)
-    top = max(0.0, h - BOTTOM_ROOM - PANEL_H)
+    width = max(200.0, w - PANEL_ROOM - 8.0)  # clear of the side panel
+    top = max(0.0, h - MESSAGE_ROOM - PANEL_H)  # above the viewer's messages
     imgui.set_next_window_pos(imgui.ImVec2(8.0, top), imgui.Cond_.always)
     imgui.set_next_window_size(imgui.ImVec2(width, PANEL_H), imgui.Cond_.always)
     f = imgui.WindowFlags_

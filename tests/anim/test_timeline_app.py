@@ -11,7 +11,8 @@ from armik.anim.sampler import ClipSampler
 from armik.control.session import PosingSession
 from armik.viewer.app import ViewerApp
 from armik.viewer.input import help_lines
-from armik.viewer.timeline import BOTTOM_ROOM, PANEL_H, TimelineExtension
+from armik.viewer.messages import MESSAGE_ROOM
+from armik.viewer.timeline import PANEL_H, TimelineExtension
 from armik.viewer.video import RecordingExtension
 
 DT = 1.0 / 30.0
@@ -62,7 +63,7 @@ def test_timeline_in_the_window(app, tmp_path):
 
     # the bar is drawn where the layout says: the red playhead line inside it
     w, h = a.size
-    top = int(h - BOTTOM_ROOM - PANEL_H)
+    top = int(h - MESSAGE_ROOM - PANEL_H)
     panel = a.pixels[top:top + int(PANEL_H), 8:w - 316].astype(int)
     red = (panel[..., 0] > 180) & (panel[..., 1] < 110) & (panel[..., 2] < 110)
     assert red.sum() > 10
@@ -107,7 +108,7 @@ def test_clicking_the_bar_moves_the_playhead(app):
         a.frame(DT)
     assert tl.clip.end == 2.0 and tl.playhead == 3.0
     w, h = a.size
-    top = h - BOTTOM_ROOM - PANEL_H
+    top = h - MESSAGE_ROOM - PANEL_H
     # the bar is the second row of the panel; aim at 1.0 s of the visible span
     y = top + PANEL_H - 16
     x0, width = 8 + 8, w - 316 - 8 - 16

@@ -369,7 +369,8 @@ def test_without_imgui_the_hud_is_drawn_as_text(monkeypatch):
 
 
 def test_the_timeline_is_measured_for_the_layout_and_blocks_3d_clicks(monkeypatch, tmp_path):
-    from armik.viewer.timeline import BOTTOM_ROOM, PANEL_H, TimelineExtension
+    from armik.viewer.messages import MESSAGE_ROOM
+    from armik.viewer.timeline import PANEL_H, TimelineExtension
     from armik.viewer.views import primitive_boxes, screen_boxes
 
     monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
@@ -377,7 +378,7 @@ def test_the_timeline_is_measured_for_the_layout_and_blocks_3d_clicks(monkeypatc
     with ViewerApp(["desk_arm"], extensions=[tl]) as a:
         frames(a, 3)
         w, h = a.size
-        top = h - BOTTOM_ROOM - PANEL_H
+        top = h - MESSAGE_ROOM - PANEL_H
         assert a.layout().bottom == pytest.approx(h - top)  # the measured timeline top
         assert a.ui.covers((100, int(top) + 10))  # a click on the timeline is not a pick
         assert not a.ui.covers((100, int(top) - 10))
