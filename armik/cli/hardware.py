@@ -335,6 +335,7 @@ def run_mirror(args: argparse.Namespace) -> int:
     import armik
     from armik.hardware.arm import Arm
     from armik.hardware.config import check_against_model
+    from armik.hardware.config import q_index as servo_q_index
     from armik.hardware.link import HardwareLink
     from armik.hardware.stream import Stream
 
@@ -343,7 +344,7 @@ def run_mirror(args: argparse.Namespace) -> int:
     if not args.no_view:
         _preload_viewer()
     check_against_model(cfg, model.joints)
-    q_index = [model.joint_slice(s.joint).start for s in cfg.servos]
+    q_index = servo_q_index(cfg, model)
     with sigterm_as_interrupt(), bus_port(cfg, args.port) as port:
         arm = Arm(cfg, catalog, port=port, hold=args.hold, retries=args.retries)
         with arm, Stream(arm, lost_after=max(3, args.retries + 1)) as stream:

@@ -73,7 +73,9 @@ def replay_limits(model: Any, cfg: Any) -> tuple[Any, list[int]]:
     lower, upper = lim.lower.copy(), lim.upper.copy()
     lower[lim.wraps], upper[lim.wraps] = -np.inf, np.inf  # continuous joints may turn freely
     velocity = lim.velocity.copy()
-    q_index = [model.joint_slice(s.joint).start for s in cfg.servos]
+    from armik.hardware.config import q_index as servo_q_index
+
+    q_index = servo_q_index(cfg, model)
     for s, i in zip(cfg.servos, q_index):
         lower[i] = max(lower[i], s.lower)
         upper[i] = min(upper[i], s.upper)
@@ -326,6 +328,7 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
     from armik.core.spec import JointKind
     from armik.errors import BusError, UnknownNameError
     from armik.hardware.arm import Arm
+    from armik.hardware.config import q_index as servo_q_index
     from armik.hardware.stream import Stream, StreamState
     from armik.model.clipfile import empty_clip, save_clip
 
@@ -339,7 +342,7 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
     out = status if status is not None else sys.stderr
     cfg, catalog = load_config(hardware, calibration=calibration)
     model = armik.load_model(cfg.bus.model)
-    q_index = [model.joint_slice(s.joint).start for s in cfg.servos]
+    q_index = servo_q_index(cfg, model)
     template = empty_clip(model, name or output.stem, Interpolation(interpolation))
     tol = np.array([tol_m if j.kind is JointKind.PRISMATIC else math.radians(tol_deg)
                     for j in template.joints for _ in range(j.nq)])

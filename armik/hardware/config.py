@@ -358,6 +358,12 @@ def load_hardware(path: str | Path, catalog: Catalog) -> HardwareConfig:
     return parse_hardware(parse_toml(text, p), p, catalog)
 
 
+def q_index(config: HardwareConfig, model: Any) -> list[int]:
+    """Each servo's entry in ``model``'s q, in file order (the joints must exist: see
+    :func:`check_against_model`)."""
+    return [model.joint_slice(s.joint).start for s in config.servos]
+
+
 def check_against_model(config: HardwareConfig, joints: Sequence[JointSpec]) -> None:
     """Cross-check with the model's joints: names, kinds and limits (tolerance 1e-6 deg)."""
     by_name = {j.name: j for j in joints}
