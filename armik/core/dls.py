@@ -343,17 +343,7 @@ class Problem:
         st = self.st
         q = ev.q
         raw = self.direction(cols, ev.res, lam, None)
-        dq = self._clamp(raw, max_step)
-        qn = q[:]
-        hits: list[tuple[int, float]] = []
-        for c, qi, lo, hi, wr, base in st.colinfo:
-            v = q[qi] + dq[c]
-            if wr:
-                v = wrap_angle(v, base)
-            elif v < lo or v > hi:
-                hits.append((c, (lo if v < lo else hi) - q[qi]))
-                continue
-            qn[qi] = v
+        qn, hits = self._apply(q, self._clamp(raw, max_step))
         if hits:
             qn = self._limited(ev, cols, lam, max_step, raw, hits)
         for b, blo, bhi in st.balls:
@@ -390,21 +380,29 @@ class Problem:
                     ex, ey, ez = res[k]
                     res[k] = (ex - x * move, ey - y * move, ez - z * move)
             raw = self.direction(cols, res, lam, locked, groups, raw[:])
-            dq = self._clamp(raw, max_step)
-            qn = q[:]
-            hits = []
-            for c, qi, lo, hi, wr, base in st.colinfo:
-                if c in locked:
-                    v = q[qi] + fixed[c]
-                    qn[qi] = lo if v < lo else hi if v > hi else v
-                    continue
-                v = q[qi] + dq[c]
-                if wr:
-                    v = wrap_angle(v, base)
-                elif v < lo or v > hi:
-                    hits.append((c, (lo if v < lo else hi) - q[qi]))
-                    v = lo if v < lo else hi  # clipped, if this was the last round
-                qn[qi] = v
+            qn, hits = self._apply(q, self._clamp(raw, max_step), fixed)
             if not hits:
                 break
         return qn
+
+    def _apply(self, q: list[float], dq: list[float], fixed: dict[int, float] | None = None
+               ) -> tuple[list[float], list[tuple[int, float]]]:
+        """``q + dq`` (a new list) with continuous joints wrapped and the columns in ``fixed``
+        moved by their fixed amount, and the (column, move to the limit) of every entry the
+        step takes past a limit; those entries are clipped to it (the last round of the
+        active set keeps them)."""
+        qn = q[:]
+        hits: list[tuple[int, float]] = []
+        for c, qi, lo, hi, wr, base in self.st.colinfo:
+            if fixed and c in fixed:
+                v = q[qi] + fixed[c]
+                qn[qi] = lo if v < lo else hi if v > hi else v
+                continue
+            v = q[qi] + dq[c]
+            if wr:
+                v = wrap_angle(v, base)
+            elif v < lo or v > hi:
+                hits.append((c, (lo if v < lo else hi) - q[qi]))
+                v = lo if v < lo else hi
+            qn[qi] = v
+        return qn, hits
