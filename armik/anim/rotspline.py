@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armik.anim.rotation import exp_so3, exp_so3_many, log_so3
-from armik.anim.spline import Interpolation, locate, tangents
+from armik.anim.spline import Interpolation, locate, locate_many, tangents
 
 Array = NDArray[np.float64]
 
@@ -109,12 +109,11 @@ class RotationSpline:
         if times.shape[0] == 1:
             return (np.broadcast_to(self.R0[0], (n, b, 3, 3)).copy(), np.zeros((n, b, 3)),
                     np.zeros((n, b, 3)))
-        tc = np.clip(t, times[0], times[-1])
-        i = np.clip(np.searchsorted(times, tc, side="right") - 1, 0, times.shape[0] - 2)
+        i, tau, within = locate_many(times, t)
         h = times[i + 1] - times[i]
-        s = (tc - times[i]) / h
+        s = tau / h
         u = 1.0 - s
-        inside = ((t >= times[0]) & (t <= times[-1])).astype(np.float64)
+        inside = within.astype(np.float64)
         beta = (1.0 - u**3, s * s * (3.0 - 2.0 * s), s**3)
         d1 = (3.0 * u * u / h, 6.0 * s * u / h, 3.0 * s * s / h)
         d2 = (-6.0 * u / h**2, (6.0 - 12.0 * s) / h**2, 6.0 * s / h**2)

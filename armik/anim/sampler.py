@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from armik.anim.clip import Clip
 from armik.anim.rotation import log_so3_many
 from armik.anim.rotspline import RotationSpline
-from armik.anim.spline import CubicSpline
+from armik.anim.spline import CubicSpline, locate_many
 from armik.core.spec import JointKind
 
 Array = NDArray[np.float64]
@@ -77,18 +77,15 @@ class ClipSampler:
         Q, QD, QDD = self.sample_many(np.array([float(t)]))
         return Sample(float(t), Q[0], QD[0], QDD[0])
 
-    def _reference(self, t: float) -> Array:
-        """(b, 3) linear blend of the key rotation vectors around ``t``."""
+    def _reference(self, ts: Array) -> Array:
+        """(N, b, 3) linear blend of the key rotation vectors around each time in ``ts``
+        (the end keys outside the clip)."""
         keys: Array = self._key_rotvecs
         times = self._times
-        if len(times) == 1 or t <= times[0]:
-            first: Array = keys[0]
-            return first
-        if t >= times[-1]:
-            last: Array = keys[-1]
-            return last
-        i = int(np.searchsorted(times, t, side="right")) - 1
-        u = (t - times[i]) / (times[i + 1] - times[i])
+        if len(times) == 1:
+            return np.broadcast_to(keys[0], (ts.shape[0], *keys.shape[1:]))
+        i, tau, _ = locate_many(times, ts)
+        u = (tau / (times[i + 1] - times[i]))[:, None, None]
         out: Array = (1.0 - u) * keys[i] + u * keys[i + 1]
         return out
 
@@ -107,7 +104,7 @@ class ClipSampler:
             R, w, wd = self._rot.evaluate_many(ts)
             b = self._ball.shape[0]
             phi = log_so3_many(R.reshape(-1, 3, 3)).reshape(n, b, 3)
-            ref = np.array([self._reference(float(t)) for t in ts]).reshape(n, b, 3)
+            ref = self._reference(ts).reshape(n, b, 3)
             phi = nearest_rotvec_many(phi, ref)
             cols = self._ball.ravel()
             Q[:, cols] = phi.reshape(n, -1)

@@ -188,14 +188,10 @@ class CubicSpline:
 
     def evaluate_many(self, ts: Array) -> tuple[Array, Array, Array]:
         """Vectorised :meth:`evaluate` over times ``ts`` (N,): arrays (N, c)."""
-        t = np.asarray(ts, dtype=np.float64)
-        n = self.times.shape[0]
-        tc = np.clip(t, self.times[0], self.times[-1])
-        i = np.clip(np.searchsorted(self.times, tc, side="right") - 1, 0, max(n - 2, 0))
-        tau = (tc - self.times[i])[:, None]
+        i, tau, inside = locate_many(self.times, ts)
+        tau, inside = tau[:, None], inside[:, None]
         c0, c1, c2, c3 = self.c0[i], self.c1[i], self.c2[i], self.c3[i]
         p = c0 + tau * (c1 + tau * (c2 + tau * c3))
-        inside = ((t >= self.times[0]) & (t <= self.times[-1]))[:, None]
         v = np.where(inside, c1 + tau * (2.0 * c2 + 3.0 * tau * c3), 0.0)
         a = np.where(inside, 2.0 * c2 + 6.0 * tau * c3, 0.0)
         return p, v, a
@@ -215,3 +211,13 @@ def locate(times: Array, t: float) -> tuple[int, float, bool]:
     i = int(np.searchsorted(times, tc, side="right")) - 1
     i = min(max(i, 0), n - 2)
     return i, tc - float(times[i]), inside
+
+
+def locate_many(times: Array, ts: Array) -> tuple[Array, Array, Array]:
+    """:func:`locate` for every time in ``ts`` (N,): segment indices, tau [s] and inside
+    (here t == t_0 counts as inside even for a single key; its segment has no length)."""
+    t = np.asarray(ts, dtype=np.float64)
+    n = times.shape[0]
+    tc = np.clip(t, times[0], times[-1])
+    i = np.clip(np.searchsorted(times, tc, side="right") - 1, 0, max(n - 2, 0))
+    return i, tc - times[i], (t >= times[0]) & (t <= times[-1])
