@@ -9,6 +9,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -23,15 +25,25 @@ from .conftest import HW, ROOT, sim_for, wait_for
 pytestmark = pytest.mark.timeout(60)
 
 
-def armik_proc(*args: str) -> subprocess.Popen[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-m", "armik", *args], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def _env(**extra: str) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT), **extra}
+
+
+@contextmanager
+def armik_running(*args: str, **env: str) -> Iterator[subprocess.Popen[str]]:
+    """``python -m armik *args`` in the background (extra environment ``env``), killed on the
+    way out if it is still running."""
+    p = subprocess.Popen([sys.executable, "-m", "armik", *args], cwd=ROOT, env=_env(**env),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield p
+    finally:
+        if p.poll() is None:
+            p.kill()
 
 
 def run_armik(*args: str, timeout: float = 30) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "armik", *args], cwd=ROOT, env=env,
+    return subprocess.run([sys.executable, "-m", "armik", *args], cwd=ROOT, env=_env(),
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -46,9 +58,8 @@ def test_torque_off_after_a_signal_to_a_running_mirror(planar_cfg, serve, sig):
     port = serve(bus)
     # --retries 20 (lost after 21 failed cycles): the mirror's loss detection is not under test
     # here, and a loaded host can starve the sim's pty thread for a few 34 ms SDK timeouts
-    p = armik_proc("mirror", "--hardware", "planar3", "--port", port, "--no-view",
-                   "--pose-deg", "10,-20,30", "--retries", "20")
-    try:
+    with armik_running("mirror", "--hardware", "planar3", "--port", port, "--no-view",
+                       "--pose-deg", "10,-20,30", "--retries", "20") as p:
         wait_for(lambda: streaming(bus, planar_cfg.ids) or p.poll() is not None, 20, "torque on")
         assert p.poll() is None, p.stderr.read()
         try:  # 1 s at the 30 deg/s soft start; a fired watchdog restarts it where it stopped
@@ -66,9 +77,6 @@ def test_torque_off_after_a_signal_to_a_running_mirror(planar_cfg, serve, sig):
             p.kill()
             out, err = p.communicate(timeout=10)
             raise AssertionError(f"no exit 20 s after {sig!r}:\n{out}\n{err}") from None
-    finally:
-        if p.poll() is None:
-            p.kill()
     assert p.returncode == 130, err
     assert err.strip().endswith("armik: interrupted")
     assert not any(bus.servo(i).torque_on for i in planar_cfg.ids)
@@ -100,16 +108,12 @@ def test_watchdog_stops_the_servos_when_the_streamer_is_killed(planar_cfg, serve
     bus = sim_for(planar_cfg)
     port = serve(bus)
     # a long move: still under way when killed
-    p = armik_proc("mirror", "--hardware", "planar3", "--port", port, "--no-view",
-                   "--pose-deg", "90,0,0", "--retries", "5")
-    try:
+    with armik_running("mirror", "--hardware", "planar3", "--port", port, "--no-view",
+                       "--pose-deg", "90,0,0", "--retries", "5") as p:
         wait_for(lambda: streaming(bus, planar_cfg.ids) or p.poll() is not None, 20, "torque on")
         wait_for(lambda: bus.servo(1).read_register("Present Position") > 2100, 10, "motion")
         p.kill()
         p.wait(timeout=10)
-    finally:
-        if p.poll() is None:
-            p.kill()
     time.sleep(0.25)  # > watchdog_ms = 100
     wd = [bus.servo(i).read_register("Bus Watchdog") for i in planar_cfg.ids]
     assert all(w in (-1, 255) for w in wd), wd  # the watchdog fired on every servo
@@ -308,19 +312,13 @@ def test_ports_marks_dynamixel_adapters(monkeypatch, capsys):
 def test_sigint_to_a_mirror_with_its_viewer_window(planar_cfg, serve):
     bus = sim_for(planar_cfg)
     port = serve(bus)
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "offscreen"}
-    p = subprocess.Popen([sys.executable, "-m", "armik", "mirror", "--hardware", "planar3",
-                          "--port", port, "--retries", "5"], cwd=ROOT, env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with armik_running("mirror", "--hardware", "planar3", "--port", port, "--retries", "5",
+                       SDL_VIDEODRIVER="offscreen") as p:
         wait_for(lambda: streaming(bus, planar_cfg.ids) or p.poll() is not None, 30, "torque on")
         assert p.poll() is None, p.communicate()
         time.sleep(0.5)  # the window loop is running
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=20)
-    finally:
-        if p.poll() is None:
-            p.kill()
     assert p.returncode == 130, err
     assert not any(bus.servo(i).torque_on for i in planar_cfg.ids)
 
@@ -334,9 +332,8 @@ def test_unplug_during_a_headless_mirror_gives_one_line_and_exit_2(planar_cfg, s
     hw.write_text(text.replace("watchdog_ms = 100\n", "watchdog_ms = 1000\n"))
     bus = sim_for(planar_cfg)
     port = serve(bus)
-    p = armik_proc("mirror", "--hardware", str(hw), "--port", port, "--no-view",
-                   "--retries", "3")
-    try:
+    with armik_running("mirror", "--hardware", str(hw), "--port", port, "--no-view",
+                       "--retries", "3") as p:
         # started = torque on *and* the watchdog armed (it is armed after torque goes on; an
         # unplug in between is reported by the arming write instead: a different message)
         wait_for(lambda: p.poll() is not None or (streaming(bus, planar_cfg.ids) and all(
@@ -344,9 +341,6 @@ def test_unplug_during_a_headless_mirror_gives_one_line_and_exit_2(planar_cfg, s
             "torque on and the watchdog armed")
         bus.unplug(2)
         out, err = p.communicate(timeout=20)
-    finally:
-        if p.poll() is None:
-            p.kill()
     assert p.returncode == 2
     lines = err.strip().splitlines()
     assert lines[-1].startswith("armik: error: servo 2 (j2) stopped answering (4 cycles in a row")
