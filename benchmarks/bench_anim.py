@@ -26,14 +26,10 @@ sys.path.insert(0, str(ROOT))
 from armik.anim.sampler import ClipSampler  # noqa: E402
 from armik.anim.spline import Interpolation  # noqa: E402
 from armik.model.clipfile import load_clip, save_clip  # noqa: E402
+from benchmarks._common import load_average, median_p95  # noqa: E402
 
 CLIP = ROOT / "configs" / "clips" / "humanoid_wave.toml"
 FRAME_BUDGET_MS = 1000.0 / 30.0
-
-
-def _stats(samples_s: list[float]) -> tuple[float, float]:
-    a = np.array(samples_s) * 1e3
-    return float(np.median(a)), float(np.percentile(a, 95))
 
 
 def bench_sampling(frames: int = 2000) -> None:
@@ -60,8 +56,8 @@ def bench_sampling(frames: int = 2000) -> None:
             a = time.perf_counter()
             sampler.pose(float(t))
             pose.append(time.perf_counter() - a)
-        med, p95 = _stats(per)
-        pmed, _ = _stats(pose)
+        med, p95 = median_p95(per, 1e3)
+        pmed, _ = median_p95(pose, 1e3)
         print(f"   {method.value:<12} {build:9.2f} {med:17.3f} {p95:8.3f} {pmed:13.3f} "
               f"{med / FRAME_BUDGET_MS:14.1%}")
 
@@ -105,7 +101,7 @@ def bench_render() -> None:
     print(f"2. render a {plan.seconds:.1f} s clip (humanoid, {n} frames 960x540, H.264)")
     print(f"   wall {wall:.2f} s, this process's CPU {cpu:.2f} s (ffmpeg runs beside it), "
           f"{n / wall:.1f} frames/s, {wall / plan.seconds:.2f} x real time, "
-          f"{size / 1e6:.2f} MB; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+          f"{size / 1e6:.2f} MB; load average {load_average():.1f} on {os.cpu_count()} cores")
 
 
 def main() -> int:

@@ -41,6 +41,7 @@ from armik.hardware.registers import load_catalog  # noqa: E402
 from armik.hardware.scan import ALL_BAUDS, scan  # noqa: E402
 from armik.hardware.simproc import SimProcess  # noqa: E402
 from armik.hardware.stream import HEALTH_EVERY, Stream  # noqa: E402
+from benchmarks._common import load_average, median_p95  # noqa: E402
 
 GOAL_BYTES = 4  # Goal Position
 READ_BYTES = 8  # Present Velocity + Present Position, every cycle
@@ -124,8 +125,7 @@ def measure_stream(stream: Stream, trace: Trace, n: int, baud: int, seconds: flo
     med = 1.0 / np.median(io)
     return {"rate": run, "limit": limit, "ratio": run / limit, "running": running,
             "ratio_running": running / limit, "med": med, "ratio_med": med / limit,
-            "stall": stall_share(io), "cpu_med": 1e3 * np.median(cpu),
-            "cpu_p95": 1e3 * np.percentile(cpu, 95),
+            "stall": stall_share(io), **dict(zip(("cpu_med", "cpu_p95"), median_p95(cpu, 1e3))),
             "timeouts": stream.stats().timeouts - timeouts}
 
 
@@ -248,9 +248,9 @@ def bench_latency(seconds: float, catalog) -> dict[str, float]:  # type: ignore[
                 time.sleep(0.0005)
             time.sleep(0.013 + 0.007 * np.random.default_rng(k).random())  # not phase-locked
         st = stream.stats()
-    a = np.array(lat)
-    return {"n": len(a), "median": 1e3 * np.median(a), "p95": 1e3 * np.percentile(a, 95),
-            "cycle": 1e3 / hz, "internal_median": st.latency_ms}
+    median, p95 = median_p95(lat, 1e3)
+    return {"n": len(lat), "median": median, "p95": p95, "cycle": 1e3 / hz,
+            "internal_median": st.latency_ms}
 
 
 def bench_scan(catalog) -> tuple[float, int]:  # type: ignore[no-untyped-def]
@@ -271,8 +271,7 @@ def main() -> None:
     args = ap.parse_args()
     catalog = load_catalog()
 
-    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else []
-    print(f"host: {os.cpu_count()} cores, load average {' '.join(load)}; a bare Python loop "
+    print(f"host: {os.cpu_count()} cores, load average {load_average():.2f}; a bare Python loop "
           f"alone loses {host_stalls(2.0):.1%} of its time to gaps > 1 ms")
     print("stream rate, unthrottled, wire timing, RDT 0, as a ratio to the wire limit")
     print("run = cycles / seconds over the run; running = the same with the cycles > 3x the "

@@ -30,6 +30,7 @@ sys.path.insert(0, str(HERE.parent))  # this checkout's armik, not an installed 
 import numpy as np  # noqa: E402
 
 import armik  # noqa: E402
+from benchmarks._common import load_average, median_p95  # noqa: E402
 
 CHAINS = (
     ("planar3", "planar3", "tip"),
@@ -40,10 +41,6 @@ CHAINS = (
 )
 
 HUMANOID_PINS = ("hand_l", "hand_r", "foot_l", "foot_r")
-
-
-def pct(values: list[float], p: float) -> float:
-    return float(np.percentile(np.asarray(values), p))
 
 
 def bench_chain(label: str, source: str, link: str, n: int, seed: int) -> dict[str, float]:
@@ -71,10 +68,8 @@ def bench_chain(label: str, source: str, link: str, n: int, seed: int) -> dict[s
         "dof": model.dof,
         "ok4": 100.0 * ok4 / n,
         "ok6": 100.0 * ok6 / n,
-        "med_ms": 1e3 * statistics.median(times),
-        "p95_ms": 1e3 * pct(times, 95),
-        "cpu_med_ms": 1e3 * statistics.median(cpu),
-        "cpu_p95_ms": 1e3 * pct(cpu, 95),
+        **dict(zip(("med_ms", "p95_ms"), median_p95(times, 1e3))),
+        **dict(zip(("cpu_med_ms", "cpu_p95_ms"), median_p95(cpu, 1e3))),
         "iters": statistics.median(iters),
     }
 
@@ -97,8 +92,7 @@ def bench_step(source: str, links: tuple[str, ...], reps: int, seed: int
         q = armik.ik_step(model, pins, q, damping=1e-3)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
-    return (1e6 * statistics.median(times), 1e6 * pct(times, 95),
-            1e6 * statistics.median(cpu), 1e6 * pct(cpu, 95))
+    return (*median_p95(times, 1e6), *median_p95(cpu, 1e6))
 
 
 def main() -> None:
@@ -107,7 +101,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reps", type=int, default=3000, help="ik_step calls per step benchmark")
     args = ap.parse_args()
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    load = load_average()
     print(f"armik IK benchmark: {args.n} random reachable targets per chain, seed {args.seed}, "
           f"solve_ik from the rest pose, tol 1e-6 m; {os.cpu_count()} CPUs, load {load:.2f}")
     head = (f"{'chain':<14}{'dof':>4}{'ok@1e-4':>9}{'ok@1e-6':>9}{'median ms':>11}"
@@ -131,7 +125,7 @@ def main() -> None:
     ):
         med, p95, cmed, cp95 = bench_step(source, links, args.reps, args.seed)
         print(f"{label:<30}{med:>11.1f}{p95:>8.1f}{cmed:>9.1f}{cp95:>9.1f}{target:>11}")
-    end = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    end = load_average()
     print(f"load at the end {end:.2f}")
 
 

@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's 
 from armik.core.autoweights import automatic_weights  # noqa: E402  (after the sys.path line)
 from armik.core.mesh import tube, vertex_normals  # noqa: E402
 from armik.core.skinning import Skin, SkinMethod  # noqa: E402
+from benchmarks._common import median_p95  # noqa: E402
 
 TARGET_10K_MS = 2.0
 
@@ -75,7 +76,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 skin.deform(T, method)
                 ts.append(time.perf_counter() - t0)
-            med, p95 = np.median(ts) * 1e3, np.percentile(ts, 95) * 1e3
+            med, p95 = median_p95(ts, 1e3)
             name = "LBS" if method is SkinMethod.LINEAR else "DQS"
             print(f"{skin.n_vertices:>9} {name:>6} {med:>10.3f} {p95:>8.3f}"
                   f" {med * 1e6 / skin.n_vertices:>9.1f} {med / TARGET_10K_MS:>7.2f}x")
@@ -105,8 +106,9 @@ def builtin_rows(repeats: int) -> None:
                 t_fk.append(t1 - t0)
                 t_skin.append(t2 - t1)
             tag = "LBS" if method is SkinMethod.LINEAR else "DQS"
-            print(f"{name:>9} {skin.n_vertices:>9} {tag:>6} {np.median(t_fk) * 1e3:>7.3f}"
-                  f" {np.median(t_skin) * 1e3:>8.3f} {np.percentile(t_skin, 95) * 1e3:>8.3f}")
+            fk, _ = median_p95(t_fk, 1e3)
+            med, p95 = median_p95(t_skin, 1e3)
+            print(f"{name:>9} {skin.n_vertices:>9} {tag:>6} {fk:>7.3f} {med:>8.3f} {p95:>8.3f}")
 
 
 if __name__ == "__main__":

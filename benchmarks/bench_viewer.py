@@ -127,6 +127,7 @@ def main() -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's armik
     import armik
     from armik.viewer.app import ViewerApp
+    from benchmarks._common import load_average
 
     w, h = (int(v) for v in args.size.split("x"))
     names = list(armik.builtin_names())
@@ -156,7 +157,7 @@ def main() -> int:
                   f"{cell['render']:>11} {other:6.2f} {med['cpu']:6.2f} {1000 / med['cpu']:7.0f}  "
                   f"{'ok' if ok else 'MISSED'}")
     print(f"target: >= {TARGET_FPS:.0f} FPS and IK < {100 * TARGET_IK_SHARE:.0f}% of the frame; "
-          f"load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+          f"load average now {load_average():.1f} on {os.cpu_count()} cores")
     return 0
 
 
