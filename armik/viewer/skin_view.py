@@ -323,8 +323,9 @@ def skin_extension(
     *,
     method: SkinMethod | None = None,
 ) -> SkinExtension:
-    """The extension ``armik view`` installs: the built-in skins, plus (with ``mesh`` and/or
-    ``weights``) a skin for ``model`` read from files (see ``armik.model.skin.load_skin``).
+    """A skin extension with the built-in skins plus (with ``mesh`` and/or ``weights``) a skin
+    for ``model`` read from files (see ``armik.model.skin.load_skin``), for a program that runs
+    the viewer itself; ``armik view`` installs a plain :class:`SkinExtension` (built-ins only).
     Raises the loader's one-line :class:`~armik.errors.ConfigError` for bad files."""
     skins: dict[str, Skin] = {}
     if mesh is not None or weights is not None:
