@@ -224,7 +224,7 @@ def fk_source(recs: Sequence[K.JointRec], names: dict[int, str] | None = None) -
             lines.append(f"    p{par}_0, p{par}_1, p{par}_2 = ps[{par}]")
             Rs[par] = [f"r{par}_{k}" for k in range(9)]
             ps[par] = [f"p{par}_{k}" for k in range(3)]
-        what = ("fixed", "revolute", "prismatic", "ball")[kind]
+        what = ("fixed", "revolute", "prismatic", "ball", "free")[kind]
         label = f" {names[child]!r}" if names and child in names else ""
         lines.append(f"    # joint{label}: {what}, link {par} -> {child}, q[{qi}]")
         R, P = Rs[par], ps[par]
@@ -262,6 +262,13 @@ def fk_source(recs: Sequence[K.JointRec], names: dict[int, str] | None = None) -
         elif kind == K.K_BALL:
             E = _ball_exp(lines, child, qi)
             Rs[child], ps[child] = _mul9(w, R, E, f"r{child}"), J
+        elif kind == K.K_FREE:  # as kernel.forward: J + R_joint t, then R_joint exp(r)
+            d = [f"d{child}_{i}" for i in range(3)]
+            lines.append(f"    {', '.join(d)} = q[{qi}], q[{qi + 1}], q[{qi + 2}]")
+            ps[child] = [w.bind(f"p{child}_{i}", _lin([(1, J[i], 1.0)] + [
+                (1, R[3 * i + k], d[k]) for k in range(3)])) for i in range(3)]
+            E = _ball_exp(lines, child, qi + 3)
+            Rs[child] = _mul9(w, R, E, f"r{child}")
         else:
             Rs[child], ps[child] = list(R), J
         lines.append(f"    Rs[{child}] = {_tuple(Rs[child])}")
@@ -298,20 +305,28 @@ def columns_source(chains: Sequence[Sequence[K.JointRec]],
         lines.append(f"    # chain {k}")
         lines.append(f"    wx, wy, wz = pws[{k}]")
         names: list[str] = []
-        for kind, _par, ch, qi, _tx, _ty, _tz, _O, axc, ax, ay, az in chain:
+        for kind, par, ch, qi, _tx, _ty, _tz, O, axc, ax, ay, az in chain:
+            qr = qi + 3 if kind == K.K_FREE else qi  # where a rotation vector starts
             if ch not in have:  # this joint's child frame (and ball matrix), once per function
                 have.add(ch)
                 lines.append(f"    {', '.join(f'r{ch}_{i}' for i in range(9))} = Rs[{ch}]")
-                if kind == K.K_BALL:  # W = R_world_child J_r(phi), as kernel.mul9 forms it
-                    w = _Writer()
-                    w.lines = lines
-                    _mul9(w, [f"r{ch}_{i}" for i in range(9)], _ball_rj(lines, ch, qi),
+                w = _Writer()
+                w.lines = lines
+                if kind == K.K_FREE:  # R_joint = R_parent O, as kernel.mul9 forms it
+                    Rp: list[Sym] = [f"rp{ch}_{i}" for i in range(9)]
+                    lines.append(f"    {', '.join(map(str, Rp))} = Rs[{par}]")
+                    if O is not None:
+                        Rp = _mul9(w, Rp, list(O), f"f{ch}")
+                    lines += [f"    f{ch}_{i} = {num(v) if isinstance(v, float) else v}"
+                              for i, v in enumerate(Rp) if v != f"f{ch}_{i}"]
+                if kind in (K.K_BALL, K.K_FREE):  # W = R_world_child J_r(phi), as kernel
+                    _mul9(w, [f"r{ch}_{i}" for i in range(9)], _ball_rj(lines, ch, qr),
                           f"w{ch}")
                 if kind != K.K_PRISMATIC:
                     lines.append(f"    p{ch}_0, p{ch}_1, p{ch}_2 = ps[{ch}]")
             R = [f"r{ch}_{i}" for i in range(9)]
             a = (ax, ay, az)
-            if kind == K.K_BALL:
+            if kind in (K.K_BALL, K.K_FREE):
                 axes: list[list[Sym]] = [[f"w{ch}_{i}", f"w{ch}_{3 + i}", f"w{ch}_{6 + i}"]
                                          for i in range(3)]
             elif kind == K.K_REVOLUTE and axc >= 0:
@@ -329,6 +344,10 @@ def columns_source(chains: Sequence[Sequence[K.JointRec]],
                 exprs = [[_lin([(1, a1, "dz"), (-1, a2, "dy")]),
                           _lin([(1, a2, "dx"), (-1, a0, "dz")]),
                           _lin([(1, a0, "dy"), (-1, a1, "dx")])] for a0, a1, a2 in axes]
+                if kind == K.K_FREE:  # the translation's columns: the joint frame's axes
+                    trans: list[list[Sym]] = [[f"f{ch}_{i}", f"f{ch}_{3 + i}", f"f{ch}_{6 + i}"]
+                                              for i in range(3)]
+                    exprs = trans + exprs
             for jx, e3 in enumerate(exprs):
                 n = f"c{k}_{len(names)}"
                 names.append(n)

@@ -63,9 +63,11 @@ class Structure:
             for c, qi in enumerate(qcols)
         ]
         self.has_wraps = any(wr[qi] for qi in qcols)
+        # rotation vectors (a ball's, a free joint's last three entries): shortened past pi
         self.balls = [
-            (r[3], tuple(lo[r[3] + k] for k in range(3)), tuple(hi[r[3] + k] for k in range(3)))
-            for r in self.recs if r[0] == K.K_BALL
+            (b, tuple(lo[b + k] for k in range(3)), tuple(hi[b + k] for k in range(3)))
+            for b in (r[3] + (3 if r[0] == K.K_FREE else 0) for r in self.recs
+                      if r[0] in (K.K_BALL, K.K_FREE))
         ]
         self.n_links = len(model.links)
         # pins that move no common joint are independent: their normal equations decouple

@@ -10,9 +10,11 @@ Joint records (one per joint, parents before children) are tuples::
 
     (kind, parent, child, qi, tx, ty, tz, O, axcode, ax, ay, az)
 
-``kind`` is one of the ``K_*`` codes, ``parent``/``child`` are link indices, ``qi`` the first
-index in q, ``t`` the joint origin in the parent frame, ``O`` the origin rotation (None when it is
-the identity), ``axcode`` 0/1/2 when the axis is +-x/y/z (then ``ax, ay, az`` is that signed unit
+``kind`` is one of the ``K_*`` codes (``NQ[kind]`` entries of q: a free joint's
+``q[qi:qi + 3]`` is its translation [m] in the joint frame, ``q[qi + 3:qi + 6]`` its rotation
+vector [rad]), ``parent``/``child`` are link indices, ``qi`` the first index in q, ``t`` the
+joint origin in the parent frame, ``O`` the origin rotation (None when it is the identity),
+``axcode`` 0/1/2 when the axis is +-x/y/z (then ``ax, ay, az`` is that signed unit
 vector) or -1 for a general unit axis.
 """
 
@@ -25,6 +27,9 @@ K_FIXED = 0
 K_REVOLUTE = 1
 K_PRISMATIC = 2
 K_BALL = 3
+K_FREE = 4
+
+NQ = (0, 1, 1, 3, 6)  # entries of q per kind code
 
 R9 = tuple[float, float, float, float, float, float, float, float, float]
 P3 = tuple[float, float, float]
@@ -190,6 +195,16 @@ def forward(
                 (r0, r1, r2, r3, r4, r5, r6, r7, r8), exp9(q[qi], q[qi + 1], q[qi + 2])
             )
             ps[child] = (jx, jy, jz)
+        elif kind == K_FREE:  # translate along the joint frame's axes, then rotate (a ball's)
+            a, b, c = q[qi], q[qi + 1], q[qi + 2]
+            ps[child] = (
+                jx + r0 * a + r1 * b + r2 * c,
+                jy + r3 * a + r4 * b + r5 * c,
+                jz + r6 * a + r7 * b + r8 * c,
+            )
+            Rs[child] = mul9(
+                (r0, r1, r2, r3, r4, r5, r6, r7, r8), exp9(q[qi + 3], q[qi + 4], q[qi + 5])
+            )
         else:
             Rs[child] = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
             ps[child] = (jx, jy, jz)
@@ -215,11 +230,12 @@ def point_columns(
 ) -> list[P3]:
     """Jacobian columns (world velocity of the world point ``pw`` per unit joint rate) of the
     movable joints in ``chain`` (ancestors of the point's link), in chain order; a ball joint
-    contributes three columns. ``ball_cache`` (child link -> R_world_child J_r(phi)) lets
-    several points on one configuration share the ball joints' work."""
+    contributes three columns, a free joint six (its joint frame's axes, then a ball's three).
+    ``ball_cache`` (child link -> R_world_child J_r(phi)) lets several points on one
+    configuration share the ball joints' work."""
     cols: list[P3] = []
     wx, wy, wz = pw
-    for kind, _par, child, qi, _tx, _ty, _tz, _O, axc, ax, ay, az in chain:
+    for kind, par, child, qi, _tx, _ty, _tz, O, axc, ax, ay, az in chain:
         R = Rs[child]
         if kind == K_REVOLUTE:
             o = ps[child]
@@ -251,14 +267,21 @@ def point_columns(
                     R[6] * ax + R[7] * ay + R[8] * az,
                 )
             )
-        elif kind == K_BALL:
+        elif kind == K_BALL or kind == K_FREE:
             o = ps[child]
             dx = wx - o[0]
             dy = wy - o[1]
             dz = wz - o[2]
+            qr = qi
+            if kind == K_FREE:  # the translation moves every point along the joint axes
+                Rj = Rs[par] if O is None else mul9(Rs[par], O)
+                cols.append((Rj[0], Rj[3], Rj[6]))
+                cols.append((Rj[1], Rj[4], Rj[7]))
+                cols.append((Rj[2], Rj[5], Rj[8]))
+                qr = qi + 3
             W = None if ball_cache is None else ball_cache.get(child)
             if W is None:
-                W = mul9(R, right_jacobian9(q[qi], q[qi + 1], q[qi + 2]))
+                W = mul9(R, right_jacobian9(q[qr], q[qr + 1], q[qr + 2]))
                 if ball_cache is not None:
                     ball_cache[child] = W
             for k in range(3):

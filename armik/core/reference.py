@@ -12,7 +12,8 @@ Forward kinematics, from the joint specs only (URDF conventions, :mod:`armik.cor
 Frame Jacobian of a link: ``(6, dof)``, rows 0-2 the world velocity of the link's origin [m/s],
 rows 3-5 its world angular velocity [rad/s], per unit rate of each q entry. A revolute joint
 turns about its world axis through its child's origin; a prismatic one slides along it; a ball
-joint's angular columns are ``R_world_child J_r(phi)``.
+joint's angular columns are ``R_world_child J_r(phi)``. A free joint's six columns are its
+translation's (the joint frame's world axes, moving every point alike), then a ball's.
 
 One step, for tasks i with error e_i (rows), Jacobian J_i (``J_i dq`` is the change that removes
 e_i) and weight w_i, with per-entry joint stiffness s (``W_q = diag(s)``)::
@@ -25,9 +26,9 @@ e_i) and weight w_i, with per-entry joint stiffness s (``W_q = diag(s)``)::
 then the limits as an active set: the step is scaled so no |dq_k| exceeds ``max_step`` (or its
 speed cap), entries it would push past a limit are set at that limit and locked, and the others
 are re-solved against what is left (up to four rounds, then clipped); wrapping entries wrap; a
-ball rotation vector the step moves that is longer than pi is replaced by the equivalent shorter
-one if the limits allow. Only the q entries the tasks move (those of the joints between the root
-and the tasks' links) take part.
+rotation vector the step moves (a ball's, or a free joint's last three entries) that is longer
+than pi is replaced by the equivalent shorter one if the limits allow. Only the q entries the
+tasks move (those of the joints between the root and the tasks' links) take part.
 """
 
 from __future__ import annotations
@@ -66,6 +67,9 @@ def forward(model: Model, q: F64) -> F64:
             M[:3, 3] = _unit(j.axis) * qj[0]
         elif j.kind is JointKind.BALL:
             M[:3, :3] = exp_so3(qj)
+        elif j.kind is JointKind.FREE:  # translation in the joint frame, then a ball's turn
+            M[:3, 3] = qj[:3]
+            M[:3, :3] = exp_so3(qj[3:])
         T[model.link_index(j.child)] = (T[model.link_index(j.parent)]
                                         @ origin_transform(j.origin_xyz, j.origin_rpy) @ M)
     return T
@@ -115,6 +119,13 @@ class Kinematics:
                 W = R @ left_jacobian_so3(-self.q[s])  # J_r(phi) = J_l(-phi)
                 Jv[:, s] = _cross(W.T, p - o).T
                 Jw[:, s] = W
+            elif j.kind is JointKind.FREE:
+                pi = m.link_index(j.parent)
+                O = origin_transform(j.origin_xyz, j.origin_rpy)[:3, :3]
+                Jv[:, s.start:s.start + 3] = self.T[pi, :3, :3] @ O  # the joint frame's axes
+                W = R @ left_jacobian_so3(-self.q[s.start + 3:s.stop])
+                Jv[:, s.start + 3:s.stop] = _cross(W.T, p - o).T
+                Jw[:, s.start + 3:s.stop] = W
             c = m.link_index(j.parent)
         self._origin_jacobians[li] = (Jv, Jw)
         return Jv, Jw
@@ -233,9 +244,11 @@ def step(model: Model, J: F64, e: F64, q: F64, lam: float, max_step: float,
         else:
             v = min(max(v, lo[c]), hi[c])
         qn[c] = v
-    for j in model.joints:  # the balls the step moves (a step leaves other joints alone)
+    for j in model.joints:  # the rotation vectors the step moves (it leaves others alone)
         sl = model.joint_slice(j.name)
-        if j.kind is JointKind.BALL and sl.start in moved_set:
+        if j.kind is JointKind.FREE:
+            sl = slice(sl.start + 3, sl.stop)
+        if j.kind in (JointKind.BALL, JointKind.FREE) and sl.start in moved_set:
             t = float(np.linalg.norm(qn[sl]))
             if t > math.pi:
                 short = qn[sl] * (1.0 - TWO_PI / t)

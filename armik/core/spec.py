@@ -12,6 +12,12 @@ Conventions (the same as URDF):
   the joint's motion is applied in that frame: revolute rotates about ``axis``, prismatic slides
   along ``axis``, ball rotates by the rotation vector ``q[3]`` (axis * angle [rad], exponential
   coordinates), fixed does nothing.
+* A ``free`` joint (a floating root) owns six entries ``(tx, ty, tz, rx, ry, rz)``: a
+  translation t [m] along the joint frame's axes, then the rotation vector r [rad] (as a ball's),
+  ``T_child = T_parent @ origin @ [exp(r) | t]``: the child's origin sits at t in the joint frame
+  and its axes are turned by exp(r) about that origin. With ``origin_rpy = 0`` the joint frame's
+  axes are the parent's (for the usual root, the world's). A free joint may only hang from the
+  root link (it makes its child the figure's floating root); ``axis`` is ignored.
 * Geometry is placed in its link's frame by ``xyz`` [m] / ``rpy`` [rad] (roll-pitch-yaw, i.e.
   R = Rz(yaw) Ry(pitch) Rx(roll)). Cylinders and capsules run along their local z axis.
 """
@@ -33,11 +39,12 @@ class JointKind(Enum):
     PRISMATIC = "prismatic"
     BALL = "ball"
     FIXED = "fixed"
+    FREE = "free"
 
     @property
     def nq(self) -> int:
-        """Entries of q the joint owns: 1 (revolute, prismatic), 3 (ball), 0 (fixed)."""
-        return {"revolute": 1, "prismatic": 1, "ball": 3, "fixed": 0}[self.value]
+        """Entries of q the joint owns: 1 (revolute, prismatic), 3 (ball), 6 (free), 0 (fixed)."""
+        return {"revolute": 1, "prismatic": 1, "ball": 3, "fixed": 0, "free": 6}[self.value]
 
 
 class ShapeKind(Enum):
@@ -99,12 +106,13 @@ class JointSpec:
     """A joint from ``parent`` to ``child``.
 
     ``lower``/``upper`` have ``kind.nq`` entries: [rad] for revolute, [m] for prismatic, [rad]
-    per rotation-vector component for ball. ``velocity`` is the optional speed limit [rad/s] or
-    [m/s] (same for each component). ``wraps`` marks a revolute joint that spans a full turn
-    (URDF "continuous"): its angle may wrap instead of stopping at a limit. ``stiffness``
-    (> 0, default 1) weighs the joint's motion in the IK's damping: a joint with stiffness 4
-    moves about a quarter as much as one with 1 for the same pull (``W_q`` in
-    :mod:`armik.core.reference`).
+    per rotation-vector component for ball; for free, three translation limits [m] then three
+    rotation-vector limits [rad] (``-inf``/``inf`` where unbounded). ``velocity`` is the
+    optional speed limit [rad/s] or [m/s] (same for each component). ``wraps`` marks a
+    revolute joint that spans a full turn (URDF "continuous"): its angle may wrap instead of
+    stopping at a limit. ``stiffness`` (> 0, default 1) weighs the joint's motion in the IK's
+    damping: a joint with stiffness 4 moves about a quarter as much as one with 1 for the same
+    pull (``W_q`` in :mod:`armik.core.reference`).
     """
 
     name: str

@@ -3,7 +3,10 @@
 Links are ordered root first, then the child of each joint in joint order; joints are ordered
 depth-first from the root, siblings in file order (so a file written depth-first keeps its
 order). q holds one entry per revolute/prismatic joint, three per ball joint (rotation vector,
-axis * angle [rad], in the joint frame) and none for fixed joints, in joint order.
+axis * angle [rad], in the joint frame), six per free joint (translation [m] in the joint frame,
+then a rotation vector [rad]; only from the root link) and none for fixed joints, in joint
+order. q names: the joint's name for one entry, ``name.x/.y/.z`` for a ball and
+``name.x/.y/.z/.rx/.ry/.rz`` for a free joint.
 """
 
 from __future__ import annotations
@@ -30,7 +33,12 @@ _KIND_CODE = {
     JointKind.REVOLUTE: K.K_REVOLUTE,
     JointKind.PRISMATIC: K.K_PRISMATIC,
     JointKind.BALL: K.K_BALL,
+    JointKind.FREE: K.K_FREE,
 }
+
+# suffixes of the q names of a joint with several entries (ball: its rotation vector; free:
+# its translation [m], then its rotation vector [rad])
+_SUFFIXES = {3: ("x", "y", "z"), 6: ("x", "y", "z", "rx", "ry", "rz")}
 
 
 def _order(spec: ModelSpec, root: str) -> tuple[tuple[JointSpec, ...], tuple[LinkSpec, ...]]:
@@ -126,7 +134,7 @@ class Model:
                 vel.append(math.inf if j.velocity is None else float(j.velocity))
                 wraps.append(w)
                 stiff.append(float(j.stiffness))
-                q_names.append(j.name if n == 1 else f"{j.name}.{'xyz'[k]}")
+                q_names.append(j.name if n == 1 else f"{j.name}.{_SUFFIXES[n][k]}")
             qi += n
         self.dof: int = qi
         self.joint_names: tuple[str, ...] = tuple(j.name for j in joints if j.kind.nq > 0)
@@ -163,7 +171,7 @@ class Model:
         for a in self._anc_movable:
             c: list[int] = []
             for r in a:
-                c.extend(range(r[3], r[3] + (3 if r[0] == K.K_BALL else 1)))
+                c.extend(range(r[3], r[3] + K.NQ[r[0]]))
             cols.append(tuple(c))
         self._cols = tuple(cols)
         self._wrap_base = tuple(0.5 * (a + b) - math.pi for a, b in zip(lower, upper))

@@ -140,8 +140,22 @@ def check_tree(spec: ModelSpec) -> str:
     return roots[0]
 
 
+def check_free_joints(spec: ModelSpec, root: str) -> None:
+    """Check that every free joint hangs from the root link ``root`` (a floating root), else
+    ConfigError naming the joint and its parent."""
+    for j in spec.joints:
+        if j.kind is JointKind.FREE and j.parent != root:
+            raise ConfigError(
+                f"free joint '{j.name}' hangs from link '{j.parent}', not from the root "
+                f"link '{root}'", path=spec.source, field=_jfield(j, "parent"),
+                hint=f"a free joint is a floating root: give it parent = \"{root}\", or use "
+                     f"kind = \"ball\" (rotation only) here")
+
+
 def check_spec(spec: ModelSpec) -> str:
     """Run every check; return the root link's name."""
     check_names(spec)
     check_joint_values(spec)
-    return check_tree(spec)
+    root = check_tree(spec)
+    check_free_joints(spec, root)
+    return root

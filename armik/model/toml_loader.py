@@ -45,7 +45,7 @@ GEOM_KEYS = ("shape", "size", "xyz", "rpy_deg", "color", "from", "to", "radius")
 JOINT_KEYS = ("name", "kind", "parent", "child", "origin", "rpy_deg", "center", "axis",
               "min_deg", "max_deg", "min", "max", "max_velocity_deg_s", "max_velocity",
               "stiffness")
-KIND_NAMES = ("revolute", "continuous", "prismatic", "ball", "fixed")
+KIND_NAMES = ("revolute", "continuous", "prismatic", "ball", "fixed", "free")
 
 
 def _geometry(g: Fields) -> Geometry:
@@ -114,6 +114,8 @@ def _limits(j: Fields, kind: JointKind, wraps: bool) -> tuple[tuple[float, ...],
             if j.has(key):
                 raise j.error(key, "a fixed joint has no limits", f"remove {key}")
         return (), ()
+    if kind is JointKind.FREE:
+        return _free_limits(j)
     if kind is JointKind.PRISMATIC:
         for key in ("min_deg", "max_deg"):
             if j.has(key):
@@ -147,6 +149,27 @@ def _limits(j: Fields, kind: JointKind, wraps: bool) -> tuple[tuple[float, ...],
             comp = f"[{k}]" if n > 1 else ""
             raise j.error(lo_key, f"{lo_key}{comp} = {unit[0]:.6g} is greater than "
                           f"{hi_key}{comp} = {unit[1]:.6g}", f"swap {lo_key} and {hi_key}")
+    return lo, hi
+
+
+def _free_limits(j: Fields) -> tuple[tuple[float, ...], ...]:
+    """A free joint's six limits: ``min``/``max`` [m] for the translation (one number or three;
+    unbounded when absent), then ``min_deg``/``max_deg`` for the rotation vector (one or three;
+    unbounded when absent: the rotation vector is kept within pi by shortening it)."""
+    out: list[tuple[float, ...]] = []
+    for key, bound, n_default in (("min", LENGTH, -math.inf), ("max", LENGTH, math.inf)):
+        v = j.scalar_or_vector(key, 3, bound=bound)
+        out.append((n_default,) * 3 if v is None else tuple(v))
+    for key, n_default in (("min_deg", -math.inf), ("max_deg", math.inf)):
+        v = deg(j.scalar_or_vector(key, 3, bound=ANGLE_DEG))
+        out.append((n_default,) * 3 if v is None else tuple(v))
+    lo, hi = out[0] + out[2], out[1] + out[3]
+    for k, (a, b) in enumerate(zip(lo, hi)):
+        if a > b:
+            lo_key, hi_key = ("min", "max") if k < 3 else ("min_deg", "max_deg")
+            shown = (a, b) if k < 3 else (math.degrees(a), math.degrees(b))
+            raise j.error(lo_key, f"{lo_key}[{k % 3}] = {shown[0]:.6g} is greater than "
+                          f"{hi_key}[{k % 3}] = {shown[1]:.6g}", f"swap {lo_key} and {hi_key}")
     return lo, hi
 
 
@@ -200,9 +223,10 @@ def spec_from_toml(data: Mapping[str, Any], path: str | Path | None = None) -> M
             raise jf.error("max_velocity", "both max_velocity and max_velocity_deg_s given",
                            "keep one of them")
         if jf.has("max_velocity_deg_s"):
-            if kind is JointKind.PRISMATIC:
-                raise jf.error("max_velocity_deg_s", "a prismatic joint's speed is in m/s",
-                               "use max_velocity [m/s]")
+            if kind in (JointKind.PRISMATIC, JointKind.FREE):
+                raise jf.error("max_velocity_deg_s", f"a {kind.value} joint's speed is in m/s",
+                               "use max_velocity [m/s] (a free joint's applies to each entry, "
+                               "[m/s] and [rad/s])")
             vel = math.radians(jf.number("max_velocity_deg_s", bound=SPEED_DEG))
         elif jf.has("max_velocity"):
             vel = jf.number("max_velocity", bound=SPEED)

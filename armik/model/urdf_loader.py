@@ -40,7 +40,7 @@ from armik.model.files import read_text
 
 log = logging.getLogger(__name__)
 
-JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating")
 
 
 class _Reader:
@@ -158,11 +158,20 @@ def _joint(rd: _Reader, el: ET.Element, index: int) -> JointSpec:
         log.warning("%s: joint '%s': <mimic> ignored, the joint moves independently",
                     rd.path, name)
     kind = {"revolute": JointKind.REVOLUTE, "continuous": JointKind.REVOLUTE,
-            "prismatic": JointKind.PRISMATIC, "fixed": JointKind.FIXED}[jtype]
+            "prismatic": JointKind.PRISMATIC, "fixed": JointKind.FIXED,
+            "floating": JointKind.FREE}[jtype]
     lower: tuple[float, ...] = ()
     upper: tuple[float, ...] = ()
     velocity = None
     lim = el.find("limit")
+    if kind is JointKind.FREE:  # a floating root: URDF gives it no limits, unbounded here
+        if lim is not None:
+            log.warning("%s: joint '%s': <limit> of a floating joint ignored (unbounded)",
+                        rd.path, name)
+        parent_name = check_name(parent.get("link", ""), rd.path, f"{field} <parent> link")
+        child_name = check_name(child.get("link", ""), rd.path, f"{field} <child> link")
+        return JointSpec(name, kind, parent_name, child_name, xyz, rpy,  # type: ignore[arg-type]
+                         axis, (-math.inf,) * 6, (math.inf,) * 6)  # type: ignore[arg-type]
     if kind is not JointKind.FIXED and jtype != "continuous" and lim is None:
         raise rd.error(f"{field} <limit>", f"a {jtype} joint needs a <limit>",
                        "add <limit lower=\"...\" upper=\"...\" effort=\"1\" velocity=\"1\"/>")

@@ -20,6 +20,8 @@ def motion(joint, q):
         return transform(None, a * q[0])
     if joint.kind is JointKind.BALL:
         return transform(exp_so3(q))
+    if joint.kind is JointKind.FREE:  # translate in the joint frame, then turn about there
+        return transform(None, q[:3]) @ transform(exp_so3(q[3:]))
     return np.eye(4)
 
 

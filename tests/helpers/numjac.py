@@ -12,11 +12,14 @@ def perturb(model, q, k, h):
     """q with entry k moved by h: plain addition for revolute/prismatic entries; for a ball
     joint's entry, the rotation vector phi is moved so that its rotation changes by exp(h e_k)
     applied on the left in the joint frame (phi' = log(exp(h e_k) exp(phi))), i.e. on the
-    manifold, not by adding to the rotation vector."""
+    manifold, not by adding to the rotation vector; a free joint's rotation entries likewise
+    (its translation entries add)."""
     q = np.array(q, dtype=float)
     for j in model.joints:
         s = model.joint_slice(j.name)
-        if s.start <= k < s.stop and j.kind is JointKind.BALL:
+        if j.kind is JointKind.FREE:  # its rotation vector: the last three entries
+            s = slice(s.start + 3, s.stop)
+        if s.start <= k < s.stop and j.kind in (JointKind.BALL, JointKind.FREE):
             e = np.zeros(3)
             e[k - s.start] = h
             q[s] = log_so3(exp_so3(e) @ exp_so3(q[s]))

@@ -43,26 +43,32 @@ def joint_specs(draw: st.DrawFn, name: str, parent: str, child: str,
         lower, upper = (-0.2,), (0.3,)
     elif kind is JointKind.BALL:
         lower, upper = (-2.0, -2.0, -2.0), (2.0, 2.0, 2.0)
+    elif kind is JointKind.FREE:  # translation [m], then the rotation vector [rad]
+        lower, upper = (-0.5, -0.4, -0.3, -2.0, -2.0, -2.0), (0.5, 0.4, 0.3, 2.0, 2.0, 2.0)
     else:
         lower, upper = (), ()
     return JointSpec(name, kind, parent, child, xyz, rpy, axis, lower, upper, None, wraps)
 
 
-ALL_KINDS = (JointKind.REVOLUTE, JointKind.PRISMATIC, JointKind.BALL, JointKind.FIXED)
+ALL_KINDS = (JointKind.REVOLUTE, JointKind.PRISMATIC, JointKind.BALL, JointKind.FIXED,
+             JointKind.FREE)
 
 
 @st.composite
 def models(draw: st.DrawFn, max_links: int = 7, kinds: tuple[JointKind, ...] = ALL_KINDS
            ) -> Model:
-    """A random tree (2..max_links links) whose joints are drawn from ``kinds``."""
+    """A random tree (2..max_links links) whose joints are drawn from ``kinds`` (a free joint
+    only where the parent is the root link l0, the one place it is allowed)."""
     n = draw(st.integers(2, max_links))
     links = tuple(
         LinkSpec(f"l{i}", (Geometry(ShapeKind.SPHERE, (0.02,)),)) for i in range(n)
     )
+    below = tuple(k for k in kinds if k is not JointKind.FREE) or (JointKind.REVOLUTE,)
     joints = []
     for i in range(1, n):
         parent = draw(st.integers(0, i - 1))
-        joints.append(draw(joint_specs(f"j{i}", f"l{parent}", f"l{i}", kinds)))
+        joints.append(draw(joint_specs(f"j{i}", f"l{parent}", f"l{i}",
+                                       kinds if parent == 0 else below)))
     return Model(ModelSpec("random", links, tuple(joints)))
 
 

@@ -140,8 +140,9 @@ BAD = [
     ("bad_type", URDF.replace('type="continuous"', 'type="continous"'), UnknownNameError,
      r"bad_type\.urdf: joint 'spin' type: unknown joint type 'continous' \(did you mean "
      r"'continuous'\?\)"),
-    ("floating", URDF.replace('type="continuous"', 'type="floating"'), UnknownNameError,
-     r"unknown joint type 'floating'.*known joint types: revolute, continuous, prismatic, fixed"),
+    ("planar", URDF.replace('type="continuous"', 'type="planar"'), UnknownNameError,
+     r"unknown joint type 'planar'.*known joint types: revolute, continuous, prismatic, fixed, "
+     r"floating"),
     ("no_limit", URDF.replace('<limit lower="-1" upper="1" effort="1" velocity="2"/>', ""),
      ConfigError, r"joint 'bend' <limit>: a revolute joint needs a <limit>"),
     ("lower_above_upper", URDF.replace('lower="-1" upper="1"', 'lower="1" upper="-1"'),
