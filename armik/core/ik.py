@@ -22,14 +22,15 @@ from numpy.typing import NDArray
 
 from armik.core import checks
 from armik.core.dls import Eval, Problem
+from armik.core.fasttasks import FastEval, FastTaskProblem, supports
 from armik.core.limits import TWO_PI
 from armik.core.pins import Pin
 from armik.core.taskproblem import TaskEval, TaskProblem
 from armik.core.tree import Model
 from armik.errors import IKError
 
-AnyProblem = Problem | TaskProblem
-AnyEval = Eval | TaskEval
+AnyProblem = Problem | FastTaskProblem | TaskProblem
+AnyEval = Eval | FastEval | TaskEval
 
 F64 = NDArray[np.float64]
 
@@ -59,7 +60,8 @@ def _start(model: Model, q: Sequence[float] | F64 | None) -> list[float]:
 
 
 def _problem(model: Model, tasks: Sequence[object]) -> AnyProblem:
-    """The fast path for position pins, else the reference."""
+    """The fast path for position pins, the float task path for any other mix of the built-in
+    tasks, else (a task type of the caller's) the reference."""
     if not isinstance(tasks, Sequence):
         try:
             tasks = list(tasks)
@@ -68,6 +70,8 @@ def _problem(model: Model, tasks: Sequence[object]) -> AnyProblem:
                           f"{type(tasks).__name__}") from None
     if not tasks or all(type(t) is Pin for t in tasks):
         return Problem(model, tasks)  # type: ignore[arg-type]
+    if supports(model, tasks):
+        return FastTaskProblem(model, tasks)
     return TaskProblem(model, tasks)
 
 
@@ -142,7 +146,7 @@ def _polish(prob: AnyProblem, ev: AnyEval, damping: float, max_step: float, tol2
     mu = _MU_MIN
     fails = 0
     for n in range(1, iterations + 1):
-        lam_E = ev.E_targets if isinstance(ev, TaskEval) else ev.E
+        lam_E = ev.E if isinstance(ev, Eval) else ev.E_targets
         trial = prob.evaluate(prob.step(ev, prob.columns(ev), damping + mu * lam_E,  # type: ignore[arg-type]
                                         max_step))
         if trial.E < ev.E:
@@ -200,7 +204,7 @@ def solve_ik(
     tol2 = tol * tol
     ev = _finite(prob.evaluate(_start(model, q0)))
     it = 0
-    if isinstance(prob, TaskProblem) and not all(prob.hard):
+    if not isinstance(prob, Problem) and not all(prob.hard):
         ev, it = _polish(prob, ev, damping, max_step, -1.0,
                          min(_SHAPE_ITERATIONS, max_iterations))
         targets = [t for t, h in zip(prob.tasks, prob.hard) if h]

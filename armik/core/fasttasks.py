@@ -1,0 +1,493 @@
+"""The fast path for task mixes (Pin, Orient, Aim, Posture): plain floats, the reference's step.
+
+:mod:`armik.core.reference` defines FK, every task's error and Jacobian and the damped
+least-squares step with its active set; :class:`armik.core.taskproblem.TaskProblem` runs that
+definition in numpy. This module computes the same numbers with the generated forward kinematics
+(:mod:`armik.core.codegen`) and per-column float arithmetic, and solves the small systems of a
+step in numpy products and the written-out Cholesky of :mod:`armik.core.linsolve` (up to
+``FULL_MAX`` unknowns in the smaller form; numpy's solve beyond). Measured on a 6x7 Jacobian:
+a plain-float normal matrix costs twice the numpy product, and ``numpy.linalg.solve`` costs
+twice the written-out Cholesky. Tests hold it equal to the reference to 1e-12 on
+hypothesis-generated trees and task mixes (tests/core/test_fast_tasks_vs_reference.py).
+
+Only the built-in task types on joint kinds listed in :data:`KINDS` take this path;
+:func:`supports` says whether a mix does (anything else runs on the reference).
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armik.core import codegen
+from armik.core import kernel as K
+from armik.core.limits import TWO_PI
+from armik.core.linsolve import FULL_MAX, solve_spd_full
+from armik.core.pins import Pin
+from armik.core.tasks import Aim, Orient, Posture
+from armik.core.tree import Model
+from armik.errors import IKError, UnknownNameError
+
+F64 = NDArray[np.float64]
+
+KINDS = frozenset((K.K_REVOLUTE, K.K_PRISMATIC, K.K_BALL))  # movable kinds with a float case
+_TYPES = (Pin, Orient, Aim, Posture)
+_CACHE_SIZE = 256  # plans per model
+
+
+def supports(model: Model, tasks: Sequence[object]) -> bool:
+    """True when every task is a Pin, Orient, Aim or Posture (exactly those types) and every
+    movable joint of the model has a float case here."""
+    if not tasks or not all(type(t) in _TYPES for t in tasks):
+        return False
+    return all(r[0] in KINDS for chain in model._anc_movable for r in chain)
+
+
+# ---------------------------------------------------------------------------- float SO(3)
+
+def log9(m: K.R9) -> K.P3:
+    """Principal rotation vector [rad] of a row-major rotation (Shepperd's quaternion, then
+    ``2 atan2(|v|, w)``), the operations of :func:`armik.core.so3.log_so3`."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        w, x, y, z = 1.0 + tr, m21 - m12, m02 - m20, m10 - m01
+    elif m00 >= m11 and m00 >= m22:
+        w, x, y, z = m21 - m12, 1.0 + m00 - m11 - m22, m01 + m10, m02 + m20
+    elif m11 >= m22:
+        w, x, y, z = m02 - m20, m01 + m10, 1.0 - m00 + m11 - m22, m12 + m21
+    else:
+        w, x, y, z = m10 - m01, m02 + m20, m12 + m21, 1.0 - m00 - m11 + m22
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    w, x, y, z = w / n, x / n, y / n, z / n
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 / max(w, 1e-300) if s < 1e-12 else 2.0 * math.atan2(s, w) / s
+    return k * x, k * y, k * z
+
+
+def jr_inv9(x: float, y: float, z: float) -> K.R9:
+    """``J_r(phi)^-1 = I + [phi]x / 2 + c [phi]x^2`` (as :func:`armik.core.so3.
+    right_jacobian_inverse_so3`), row-major."""
+    t2 = x * x + y * y + z * z
+    if t2 < 1e-4:
+        c = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+    else:
+        t = math.sqrt(t2)
+        c = 1.0 / t2 - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
+    # [phi]x^2 = phi phi^T - t2 I
+    return (1.0 + c * (x * x - t2), -0.5 * z + c * x * y, 0.5 * y + c * x * z,
+            0.5 * z + c * x * y, 1.0 + c * (y * y - t2), -0.5 * x + c * y * z,
+            -0.5 * y + c * x * z, 0.5 * x + c * y * z, 1.0 + c * (z * z - t2))
+
+
+def _aim_gain(u: K.P3, d: K.P3, b1: K.P3, b2: K.P3) -> tuple[K.P3, K.P3]:
+    """The 2x3 matrix G with the Aim rows ``G @ J_w`` (as :meth:`armik.core.tasks.Aim.jacobian`)."""
+    ux, uy, uz = u
+    dx, dy, dz = d
+    wx, wy, wz = uy * dz - uz * dy, uz * dx - ux * dz, ux * dy - uy * dx
+    s = math.sqrt(wx * wx + wy * wy + wz * wz)
+    c = ux * dx + uy * dy + uz * dz
+    # A = -c I + u d^T (d(u x d) = A omega)
+    A = (-c + ux * dx, ux * dy, ux * dz, uy * dx, -c + uy * dy, uy * dz,
+         uz * dx, uz * dy, -c + uz * dz)
+    if s < 1e-9:
+        if c < 0.0:
+            return b1, b2  # opposite: B
+        M = A  # aligned: -B A
+    else:
+        th = math.atan2(s, c)
+        nx, ny, nz = wx / s, wy / s, wz / s
+        na = (nx * A[0] + ny * A[3] + nz * A[6], nx * A[1] + ny * A[4] + nz * A[7],
+              nx * A[2] + ny * A[5] + nz * A[8])
+        v = (c * na[0] - s * wx, c * na[1] - s * wy, c * na[2] - s * wz)
+        f = th / s
+        n3 = (nx, ny, nz)
+        M = tuple(n3[i] * v[j] + f * (A[3 * i + j] - n3[i] * na[j])  # type: ignore[assignment]
+                  for i in range(3) for j in range(3))
+    g = tuple(-(b[0] * M[j] + b[1] * M[3 + j] + b[2] * M[6 + j])
+              for b in (b1, b2) for j in range(3))
+    return (g[0], g[1], g[2]), (g[3], g[4], g[5])
+
+
+# ---------------------------------------------------------------------------- the plan
+
+class Plan:
+    """What a mix of tasks on given links needs, computed once per model and (kind, link)
+    tuple: the generated FK of the links involved, the compact columns (the q entries the tasks
+    move), per link its chain as (kind, child, qi, axis code, axis, compact column)."""
+
+    __slots__ = ("balls", "chains", "colinfo", "fk", "n_links", "nc", "qcols", "r_array",
+                 "scaled")
+
+    def __init__(self, model: Model, key: tuple[tuple[int, int], ...]) -> None:
+        lis = sorted({li for _k, li in key if li >= 0})
+        every = any(li < 0 for _k, li in key)  # a posture: every q entry
+        qcols = list(range(model.dof)) if every else sorted(
+            {c for li in lis for c in model._cols[li]})
+        where = {qi: c for c, qi in enumerate(qcols)}
+        self.qcols = qcols
+        self.nc = len(qcols)
+        recs = model.subset_records(lis)
+        self.fk = (model._fk_all if len(recs) == len(model._recs) else
+                   codegen.compile_fk(recs)).fn
+        self.n_links = len(model.links)
+        self.chains: dict[int, list[tuple[int, int, int, int, float, float, float, int]]] = {
+            li: [(r[0], r[2], r[3], r[8], r[9], r[10], r[11], where[r[3]])
+                 for r in model._anc_movable[li]] for li in lis}
+        lo, hi, wr = model._lower_list, model._upper_list, model._wraps_list
+        self.colinfo = [(c, qi, lo[qi], hi[qi], wr[qi], 0.5 * (lo[qi] + hi[qi]) - math.pi)
+                        for c, qi in enumerate(qcols)]
+        self.balls = [(where[r[3]], r[3]) for r in model._recs
+                      if r[0] == K.K_BALL and r[3] in where]
+        stiff = model.stiffness
+        self.r_array = 1.0 / np.sqrt(stiff[qcols])
+        self.scaled = not model.uniform_stiffness
+
+
+_PLANS: weakref.WeakKeyDictionary[Model, dict[tuple[tuple[int, int], ...], Plan]] = (
+    weakref.WeakKeyDictionary())
+
+
+def plan(model: Model, key: tuple[tuple[int, int], ...]) -> Plan:
+    """The memoised :class:`Plan` of ``model`` for tasks of (kind, link index) ``key``."""
+    cache = _PLANS.get(model)
+    if cache is None:
+        cache = _PLANS.setdefault(model, {})
+    p = cache.get(key)
+    if p is None:
+        p = Plan(model, key)
+        if len(cache) >= _CACHE_SIZE:
+            cache.clear()
+        cache[key] = p
+    return p
+
+
+# ---------------------------------------------------------------------------- evaluation
+
+_PIN, _ORIENT, _AIM, _POSTURE = 0, 1, 2, 3
+
+
+class FastEval:
+    """FK, task errors and their intermediate values at one q (plain floats)."""
+
+    __slots__ = ("E", "E_targets", "J", "Rs", "e", "err2", "extra", "ps", "q")
+
+    def __init__(self, q: list[float], Rs: list[K.R9], ps: list[K.P3], e: list[float],
+                 extra: list[object], E: float, E_targets: float, err2: list[float]) -> None:
+        self.q = q
+        self.Rs = Rs
+        self.ps = ps
+        self.e = e  # stacked errors, each task's rows times sqrt(weight)
+        self.extra = extra  # per task: what its Jacobian rows need (point, error, axis)
+        self.E = E
+        self.E_targets = E_targets
+        self.err2 = err2
+        self.J: F64 | None = None
+
+
+class FastTaskProblem:
+    """Tasks bound to a model's memoised :class:`Plan`; the interface of
+    :class:`armik.core.taskproblem.TaskProblem` (``evaluate``, ``columns``, ``step``)."""
+
+    def __init__(self, model: Model, tasks: Sequence[object]) -> None:
+        index = model._link_index
+        specs: list[tuple[object, ...]] = []
+        key: list[tuple[int, int]] = []
+        for i, t in enumerate(tasks):
+            tp = type(t)
+            if tp is Posture:
+                if t.reference.shape[0] != model.dof:  # type: ignore[attr-defined]
+                    raise IKError(f"Posture reference has {t.reference.shape[0]} entries, "  # type: ignore[attr-defined]
+                                  f"model '{model.name}' needs {model.dof}")
+                key.append((_POSTURE, -1))
+                specs.append((_POSTURE, -1, 1.0, [float(v) for v in t.reference],  # type: ignore[attr-defined]
+                              [math.sqrt(float(v)) for v in t.weights]))  # type: ignore[attr-defined]
+                continue
+            li = index.get(t.link)  # type: ignore[attr-defined]
+            if li is None:
+                raise UnknownNameError("link", t.link, model.link_names,  # type: ignore[attr-defined]
+                                       context=f"{tp.__name__} {i} (model '{model.name}')")
+            w = float(t.weight)  # type: ignore[attr-defined]
+            if tp is Pin:
+                key.append((_PIN, li))
+                specs.append((_PIN, li, w, t.point, t.target))  # type: ignore[attr-defined]
+            elif tp is Orient:
+                key.append((_ORIENT, li))
+                specs.append((_ORIENT, li, w, tuple(float(v) for v in t.rotation.ravel())))  # type: ignore[attr-defined]
+            else:
+                b1, b2 = t._b  # type: ignore[attr-defined]
+                key.append((_AIM, li))
+                specs.append((_AIM, li, w, t.axis, t.direction,  # type: ignore[attr-defined]
+                              tuple(float(v) for v in b1), tuple(float(v) for v in b2)))
+        self.model = model
+        self.tasks = list(tasks)
+        self.hard = [type(t) is not Posture for t in tasks]
+        self.specs = specs
+        self.sw = [math.sqrt(s[2]) for s in specs]  # type: ignore[arg-type]
+        self.plan = plan(model, tuple(key))
+        self.dense = any(s[0] == _POSTURE for s in specs)
+        self.caps: list[float] | None = None
+        self.wraps = model._wraps_list
+
+    def evaluate(self, q: list[float]) -> FastEval:
+        """Forward kinematics at ``q`` and every task's error (as the reference computes it)."""
+        pl = self.plan
+        n = pl.n_links
+        Rs: list[K.R9] = [K.IDENTITY9] * n
+        ps: list[K.P3] = [K.ZERO3] * n
+        pl.fk(q, Rs, ps)
+        e: list[float] = []
+        extra: list[object] = []
+        err2: list[float] = []
+        E_t = 0.0
+        for spec, sw in zip(self.specs, self.sw):
+            kind, li = spec[0], spec[1]
+            if kind == _POSTURE:
+                ref, sws = spec[3], spec[4]  # type: ignore[misc]
+                wraps = self.wraps
+                for k, (rk, qk, s) in enumerate(zip(ref, q, sws)):  # type: ignore[call-overload]
+                    d = rk - qk
+                    if wraps[k]:
+                        d = (d + math.pi) % TWO_PI - math.pi
+                    e.append(s * d)
+                extra.append(None)
+                continue
+            R = Rs[li]
+            if kind == _PIN:
+                x, y, z = spec[3]  # type: ignore[misc]
+                p = ps[li]
+                pw = (p[0] + R[0] * x + R[1] * y + R[2] * z,
+                      p[1] + R[3] * x + R[4] * y + R[5] * z,
+                      p[2] + R[6] * x + R[7] * y + R[8] * z)
+                tx, ty, tz = spec[4]  # type: ignore[misc]
+                r3 = (tx - pw[0], ty - pw[1], tz - pw[2])
+                extra.append(pw)
+            elif kind == _ORIENT:
+                T = spec[3]
+                # log(R_target R^T)
+                r3 = log9(tuple(T[3 * i] * R[3 * j] + T[3 * i + 1] * R[3 * j + 1]  # type: ignore[index, arg-type]
+                                + T[3 * i + 2] * R[3 * j + 2] for i in range(3) for j in range(3)))
+                extra.append(r3)
+            else:
+                ax, ay, az = spec[3]  # type: ignore[misc]
+                d = spec[4]
+                b1, b2 = spec[5], spec[6]
+                u = (R[0] * ax + R[1] * ay + R[2] * az, R[3] * ax + R[4] * ay + R[5] * az,
+                     R[6] * ax + R[7] * ay + R[8] * az)
+                dx, dy, dz = d  # type: ignore[misc]
+                wx, wy, wz = u[1] * dz - u[2] * dy, u[2] * dx - u[0] * dz, u[0] * dy - u[1] * dx
+                s = math.sqrt(wx * wx + wy * wy + wz * wz)
+                th = math.atan2(s, u[0] * dx + u[1] * dy + u[2] * dz)
+                if s < 1e-12:
+                    phi = (th * b1[0], th * b1[1], th * b1[2])  # type: ignore[index]
+                else:
+                    f = th / s
+                    phi = (f * wx, f * wy, f * wz)
+                r3 = (b1[0] * phi[0] + b1[1] * phi[1] + b1[2] * phi[2],  # type: ignore[index]
+                      b2[0] * phi[0] + b2[1] * phi[1] + b2[2] * phi[2])  # type: ignore[index]
+                extra.append(u)
+            s2 = 0.0
+            for v in r3:
+                s2 += v * v
+                e.append(sw * v)
+            err2.append(s2)
+            E_t += spec[2] * s2  # type: ignore[operator]
+        E = sum(map(float.__mul__, e, e))
+        return FastEval(q, Rs, ps, e, extra, E, E_t, err2)
+
+    def columns(self, ev: FastEval) -> F64:
+        """The stacked Jacobian (rows times sqrt(weight)) over the plan's compact columns."""
+        if ev.J is not None:
+            return ev.J
+        pl = self.plan
+        nc = pl.nc
+        q, Rs, ps = ev.q, ev.Rs, ev.ps
+        rows: list[list[float]] = []
+        ang_cache: dict[int, list[tuple[int, int, K.P3, K.P3 | None]]] = {}
+        post: list[tuple[int, list[float]]] = []
+        for spec, sw, ex in zip(self.specs, self.sw, ev.extra):
+            kind, li = spec[0], spec[1]
+            if kind == _POSTURE:
+                post.append((len(rows), spec[4]))  # type: ignore[arg-type]
+                rows.extend([] for _ in range(len(pl.qcols)))
+                continue
+            axes = ang_cache.get(li)
+            if axes is None:
+                axes = ang_cache[li] = self._axes(li, q, Rs, ps)
+            if kind == _PIN:
+                wx, wy, wz = ex  # type: ignore[misc]
+                r0, r1, r2 = [0.0] * nc, [0.0] * nc, [0.0] * nc
+                for c, kd, a, o in axes:
+                    if kd == K.K_PRISMATIC:
+                        r0[c], r1[c], r2[c] = sw * a[0], sw * a[1], sw * a[2]
+                        continue
+                    dx, dy, dz = wx - o[0], wy - o[1], wz - o[2]  # type: ignore[index]
+                    a0, a1, a2 = a
+                    r0[c] = sw * (a1 * dz - a2 * dy)
+                    r1[c] = sw * (a2 * dx - a0 * dz)
+                    r2[c] = sw * (a0 * dy - a1 * dx)
+                rows += (r0, r1, r2)
+                continue
+            if kind == _ORIENT:
+                G = jr_inv9(*ex)  # type: ignore[misc]
+                g = ((G[0], G[1], G[2]), (G[3], G[4], G[5]), (G[6], G[7], G[8]))
+            else:
+                g = _aim_gain(ex, spec[4], spec[5], spec[6])  # type: ignore[arg-type]
+            for g0, g1, g2 in g:
+                row = [0.0] * nc
+                for c, kd, a, _o in axes:
+                    if kd != K.K_PRISMATIC:
+                        row[c] = sw * (g0 * a[0] + g1 * a[1] + g2 * a[2])
+                rows.append(row)
+        if not self.dense:
+            ev.J = np.array(rows)
+            return ev.J
+        J = np.zeros((len(rows), nc))
+        for i, row in enumerate(rows):
+            if row:
+                J[i] = row
+        for start, sws in post:
+            J[np.arange(start, start + nc), np.arange(nc)] = sws
+        ev.J = J
+        return J
+
+    def _axes(self, li: int, q: list[float], Rs: list[K.R9], ps: list[K.P3]
+              ) -> list[tuple[int, int, K.P3, K.P3 | None]]:
+        """Per movable joint column above link ``li``: (compact column, kind, world axis
+        (angular velocity per unit rate, or the slide direction), the joint's world origin)."""
+        out: list[tuple[int, int, K.P3, K.P3 | None]] = []
+        for kind, child, qi, axc, ax, ay, az, c in self.plan.chains[li]:
+            R = Rs[child]
+            if kind == K.K_REVOLUTE:
+                if axc == 2:
+                    a = (R[2] * az, R[5] * az, R[8] * az)
+                elif axc == 1:
+                    a = (R[1] * ay, R[4] * ay, R[7] * ay)
+                elif axc == 0:
+                    a = (R[0] * ax, R[3] * ax, R[6] * ax)
+                else:
+                    a = (R[0] * ax + R[1] * ay + R[2] * az, R[3] * ax + R[4] * ay + R[5] * az,
+                         R[6] * ax + R[7] * ay + R[8] * az)
+                out.append((c, kind, a, ps[child]))
+            elif kind == K.K_PRISMATIC:
+                out.append((c, kind, (R[0] * ax + R[1] * ay + R[2] * az,
+                                      R[3] * ax + R[4] * ay + R[5] * az,
+                                      R[6] * ax + R[7] * ay + R[8] * az), None))
+            elif kind == K.K_BALL:
+                W = K.mul9(R, K.right_jacobian9(q[qi], q[qi + 1], q[qi + 2]))
+                o = ps[child]
+                for k in range(3):
+                    out.append((c + k, kind, (W[k], W[3 + k], W[6 + k]), o))
+            else:  # supports() keeps other kinds on the reference
+                raise IKError(f"joint kind {kind} has no fast-path case")
+        return out
+
+    # ------------------------------------------------------------------ the step
+
+    def set_speed_caps(self, dt: float) -> None:
+        """Also cap each |dq_i| at ``velocity_i * dt`` [s]."""
+        vel = self.model._velocity_list
+        self.caps = [vel[qi] * dt for qi in self.plan.qcols]
+
+    def _direction(self, J: F64, e: F64, lam: float, free: list[int] | None) -> list[float]:
+        """:func:`armik.core.reference.direction` over the compact ``free`` columns (None: all
+        of them), in numpy: at this size one LAPACK call beats plain-float loops."""
+        pl = self.plan
+        if free is None:
+            free = list(range(pl.nc))
+            Jt = J if not pl.scaled else J * pl.r_array
+            rf = pl.r_array if pl.scaled else None
+        else:
+            dq = [0.0] * pl.nc
+            if not free:
+                return dq
+            Jt = J[:, free]
+            rf = pl.r_array[free] if pl.scaled else None
+            if rf is not None:
+                Jt = Jt * rf
+        m, n = Jt.shape
+        if m < n:
+            A = Jt @ Jt.T
+            A.flat[:: m + 1] += lam
+            if m <= FULL_MAX:
+                out = np.array(solve_spd_full(A.ravel().tolist(), e.tolist())) @ Jt
+            else:
+                out = np.linalg.solve(A, e) @ Jt
+        else:
+            A = Jt.T @ Jt
+            A.flat[:: n + 1] += lam
+            if n <= FULL_MAX:
+                out = np.array(solve_spd_full(A.ravel().tolist(), (e @ Jt).tolist()))
+            else:
+                out = np.linalg.solve(A, e @ Jt)
+        if rf is not None:
+            out = out * rf
+        if len(free) == pl.nc:
+            return out.tolist()  # type: ignore[no-any-return]
+        for c, v in zip(free, out.tolist()):
+            dq[c] = v
+        return dq
+
+    def _clamp(self, dq: list[float], max_step: float) -> list[float]:
+        f = 1.0
+        big = max(map(abs, dq)) if dq else 0.0
+        if big > max_step:
+            f = max_step / big
+        caps = self.caps
+        if caps is not None:
+            for v, cap in zip(dq, caps):
+                a = abs(v) * f
+                if a > cap:
+                    f *= cap / a
+        return dq if f == 1.0 else [v * f for v in dq]
+
+    def step(self, ev: FastEval, J: F64, lam: float, max_step: float) -> list[float]:
+        """The next q (a new list) from ``ev``: :func:`armik.core.reference.step` (damped
+        direction, step clamp, the limits as an active set, wraps, ball shortening)."""
+        pl = self.plan
+        q = ev.q
+        info = pl.colinfo
+        e = np.array(ev.e)
+        dq = self._clamp(self._direction(J, e, lam, None), max_step)
+        fixed: dict[int, float] = {}
+        res = e
+        for _round in range(4):
+            hit = [(c, lo, hi) for c, qi, lo, hi, wr, _b in info
+                   if not wr and c not in fixed and not lo <= q[qi] + dq[c] <= hi]
+            if not hit:
+                break
+            for c, lo, hi in hit:
+                qi = pl.qcols[c]
+                f = fixed[c] = (lo if q[qi] + dq[c] < lo else hi) - q[qi]
+                res = res - J[:, c] * f
+            dq = self._clamp(self._direction(J, res, lam,
+                                             [c for c in range(pl.nc) if c not in fixed]),
+                             max_step)
+        qn = q[:]
+        for c, qi, lo, hi, wr, base in info:
+            v = q[qi] + fixed.get(c, dq[c]) if fixed else q[qi] + dq[c]
+            if wr:
+                v = base + math.fmod(v - base, TWO_PI)
+                v += TWO_PI if v < base else 0.0
+            else:
+                v = lo if v < lo else hi if v > hi else v
+            qn[qi] = v
+        if pl.balls:
+            lo_l, hi_l = self.model._lower_list, self.model._upper_list
+            for _c, b in pl.balls:
+                x, y, z = qn[b], qn[b + 1], qn[b + 2]
+                t = math.sqrt(x * x + y * y + z * z)
+                if t > math.pi:
+                    s = 1.0 - TWO_PI / t
+                    short = (x * s, y * s, z * s)
+                    if all(lo_l[b + k] <= short[k] <= hi_l[b + k] for k in range(3)):
+                        qn[b], qn[b + 1], qn[b + 2] = short
+        return qn

@@ -1,0 +1,103 @@
+"""The float task path (armik.core.fasttasks: generated FK, per-column float Jacobians of Pin,
+Orient, Aim and Posture, the written-out Cholesky) computes what armik.core.reference defines:
+errors, the stacked Jacobian and the limited step, to 1e-12, on hypothesis-generated trees and
+task mixes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import armik
+from armik.core import ik
+from armik.core.fasttasks import FastTaskProblem, jr_inv9, log9, supports
+from armik.core.so3 import exp_so3, log_so3, right_jacobian_inverse_so3
+from armik.core.taskproblem import TaskProblem
+from tests.helpers.strategies import models
+
+
+def _random_tasks(model, rng, kinds, links):
+    poses = model.forward(rng.uniform(model.limits.lower, model.limits.upper))
+    tasks = []
+    for kind, lk in zip(kinds, links):
+        w = float(rng.uniform(0.3, 3.0))
+        if kind == "pin":
+            tasks.append(armik.Pin(lk, rng.normal(size=3) * 0.05 * (rng.random() < 0.7),
+                                   poses[lk][:3, 3] + rng.normal(size=3) * 0.05, weight=w))
+        elif kind == "orient":
+            tasks.append(armik.Orient(lk, poses[lk][:3, :3] @ exp_so3(rng.normal(size=3)), w))
+        elif kind == "aim":
+            tasks.append(armik.Aim(lk, rng.normal(size=3), rng.normal(size=3), w))
+        else:
+            tasks.append(armik.Posture(rng.uniform(model.limits.lower, model.limits.upper),
+                                       rng.uniform(0.0, 0.1, size=model.dof)))
+    return tasks
+
+
+@settings(max_examples=150, deadline=None)
+@given(models(max_links=9), st.data())
+def test_fast_task_step_equals_the_reference_step_on_random_trees_and_mixes(model, data):
+    seed = data.draw(st.integers(0, 2**31))
+    if data.draw(st.booleans()):  # joint stiffness: the columns are scaled
+        stiff = data.draw(st.lists(st.floats(0.05, 50.0), min_size=len(model.spec.joints),
+                                   max_size=len(model.spec.joints)))
+        model = armik.Model(replace(model.spec, joints=tuple(
+            replace(j, stiffness=s) for j, s in zip(model.spec.joints, stiff))))
+    kinds = data.draw(st.lists(st.sampled_from(["pin", "orient", "aim", "posture"]),
+                               min_size=1, max_size=4))
+    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=len(kinds),
+                               max_size=len(kinds)))
+    rng = np.random.default_rng(seed)
+    tasks = _random_tasks(model, rng, kinds, links)
+    q = rng.uniform(model.limits.lower, model.limits.upper)
+    if data.draw(st.booleans()):  # some entries exactly at a limit, as after earlier steps
+        pick = rng.random(model.dof) < 0.4
+        q[pick] = np.where(rng.random(model.dof) < 0.5, model.limits.lower,
+                           model.limits.upper)[pick]
+    assert supports(model, tasks)
+    fast, slow = FastTaskProblem(model, tasks), TaskProblem(model, tasks)
+    fev, sev = fast.evaluate(q.tolist()), slow.evaluate(q.tolist())
+    np.testing.assert_allclose(fev.e, sev.e, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fev.E, sev.E, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(fev.E_targets, sev.E_targets, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(fev.err2, sev.err2, rtol=1e-12, atol=1e-15)
+    J = slow.columns(sev)
+    cols = fast.plan.qcols
+    np.testing.assert_allclose(fast.columns(fev), J[:, cols], rtol=0, atol=1e-12)
+    others = np.setdiff1d(np.arange(model.dof), cols)
+    assert not J[:, others].any()  # the columns the plan leaves out are zero in the reference
+    max_step = float(rng.choice([0.05, 0.2, 1.2]))
+    if data.draw(st.booleans()):
+        fast.set_speed_caps(0.01)
+        slow.set_speed_caps(0.01)
+    lam = 1e-3 + sev.E
+    got = np.array(fast.step(fev, fast.columns(fev), lam, max_step))
+    want = np.array(slow.step(sev, J, lam, max_step))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert model.limits.contains(got)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-3.2, 3.2), min_size=3, max_size=3))
+def test_float_log_and_inverse_right_jacobian_equal_so3(phi):
+    R = exp_so3(phi)
+    np.testing.assert_allclose(log9(tuple(R.ravel())), log_so3(R), rtol=0, atol=1e-13)
+    e = log_so3(R)  # principal (angle <= pi): where the Orient task evaluates it
+    np.testing.assert_allclose(np.array(jr_inv9(*e)).reshape(3, 3),
+                               right_jacobian_inverse_so3(e), rtol=0, atol=1e-12)
+
+
+def test_a_task_type_of_the_callers_runs_on_the_reference():
+    m = armik.load_model("planar3")
+
+    class Half(armik.Pin):  # a subclass: not exactly one of the built-in types
+        pass
+
+    tasks = [Half("tip", (0, 0, 0), (0.2, 0.1, 0.0)), armik.Posture(m.rest_pose(), 0.01)]
+    assert not supports(m, tasks)
+    assert isinstance(ik._problem(m, tasks), TaskProblem)
+    assert math.isfinite(armik.solve_ik(m, tasks).error)
