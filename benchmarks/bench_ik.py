@@ -11,8 +11,17 @@ Panda, success at 1e-6 m and 1e-6 rad; the natural-posture case (humanoid: both 
 where they rest, the right hand pinned at random reachable points above its shoulder) with the
 largest chest/pelvis turn [deg]; and one ``ik_step`` with the four pins plus a Posture.
 
-Targets (issue 2): success >= 99.8 % at 1e-6 m; median solve <= 0.3 ms, p95 <= 1 ms;
-one step <= 40 us (planar10, 1 pin) and <= 150 us (humanoid, 4 pins).
+Peers, side by side in the same run (benchmarks/peers.py, built from the same models; each
+checked against armik's FK first): roboticstoolbox's C++ ``ik_LM`` on the same goals from the
+same start (position mask, then the full mask for full poses), and pinocchio's stacked-Jacobian
+step on the same moving targets. They are not armik dependencies: run this in a scratch venv
+that has them (``pip install roboticstoolbox-python pin``) with the checkout on PYTHONPATH;
+without them (or with ``--no-peers``) their columns read n/a.
+
+Targets (issue 12): success >= 99.8 % at 1e-6 m on every chain, median <= 2x ik_LM in the same
+run (planar3, planar10, desk_arm = OpenManipulator-X, UR5, Panda); full pose on UR5 and Panda
+>= 99.8 % at 1e-6 m and 1e-6 rad, median <= 2x ik_LM full mask; one ik_step <= 0.5x
+pinocchio's step on planar10 (1 pin) and the humanoid (4 pins).
 
 Times are wall clock (``perf_counter``) and, because the machine may be shared, also CPU time of
 this process (``process_time``), which excludes the time other processes held the CPU; the load
@@ -23,6 +32,7 @@ move from run to run by tens of percent: compare versions in alternating runs.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -36,6 +46,7 @@ import numpy as np  # noqa: E402
 
 import armik  # noqa: E402
 from armik.core.transforms import log_so3  # noqa: E402
+from benchmarks import peers  # noqa: E402
 from benchmarks._common import load_average, median_p95  # noqa: E402
 
 CHAINS = (
@@ -49,15 +60,33 @@ CHAINS = (
 HUMANOID_PINS = ("hand_l", "hand_r", "foot_l", "foot_r")
 
 
-def bench_chain(label: str, source: str, link: str, n: int, seed: int) -> dict[str, float]:
+def _peer_ok(model: armik.Model, link: str, q: np.ndarray | None, T: np.ndarray,
+             full: bool) -> bool:
+    """A peer's answer within armik's limits (1e-9) and 1e-6 m (and 1e-6 rad when ``full``)."""
+    if q is None:
+        return False
+    qa = model.rest_pose()
+    qa[list(model.moving_entries(link))] = q
+    if not np.all((qa >= model.limits.lower - 1e-9) & (qa <= model.limits.upper + 1e-9)):
+        return False
+    got = model.forward(np.clip(qa, model.limits.lower, model.limits.upper))[link]
+    ok = float(np.linalg.norm(got[:3, 3] - T[:3, 3])) <= 1e-6
+    return ok and (not full or float(np.linalg.norm(log_so3(T[:3, :3] @ got[:3, :3].T))) <= 1e-6)
+
+
+def bench_chain(label: str, source: str, link: str, n: int, seed: int,
+                rtb: bool = False) -> dict[str, float]:
     model = armik.load_model(source)
     rng = np.random.default_rng(seed)
     q_rest = model.rest_pose()
     lo, hi = model.limits.lower, model.limits.upper
-    targets = [model.forward(rng.uniform(lo, hi))[link][:3, 3] for _ in range(n)]
-    times, cpu, iters = [], [], []
-    ok4 = ok6 = 0
-    for target in targets:
+    goals = [model.forward(rng.uniform(lo, hi))[link] for _ in range(n)]
+    ets = peers.ets_for(model, link) if rtb else None
+    cols = list(model.moving_entries(link))
+    times, cpu, iters, ptimes = [], [], [], []
+    ok4 = ok6 = pok = 0
+    for T in goals:
+        target = T[:3, 3]
         pins = [armik.Pin(link, (0.0, 0.0, 0.0), target)]
         c0 = time.process_time()
         t0 = time.perf_counter()
@@ -69,6 +98,11 @@ def bench_chain(label: str, source: str, link: str, n: int, seed: int) -> dict[s
         err = float(np.linalg.norm(model.forward(res.q)[link][:3, 3] - target))
         ok4 += inside and err <= 1e-4
         ok6 += inside and err <= 1e-6
+        if ets is not None:
+            t0 = time.perf_counter()
+            qp = peers.ik_lm(ets, T, q_rest[cols], full=False)
+            ptimes.append(time.perf_counter() - t0)
+            pok += _peer_ok(model, link, qp, T, full=False)
     return {
         "label": label,
         "dof": model.dof,
@@ -77,39 +111,53 @@ def bench_chain(label: str, source: str, link: str, n: int, seed: int) -> dict[s
         **dict(zip(("med_ms", "p95_ms"), median_p95(times, 1e3))),
         **dict(zip(("cpu_med_ms", "cpu_p95_ms"), median_p95(cpu, 1e3))),
         "iters": statistics.median(iters),
+        "rtb_ms": median_p95(ptimes, 1e3)[0] if ptimes else math.nan,
+        "rtb_ok": 100.0 * pok / n if ptimes else math.nan,
     }
 
 
-def bench_step(source: str, links: tuple[str, ...], reps: int, seed: int
-               ) -> tuple[float, float, float, float]:
+def bench_step(source: str, links: tuple[str, ...], reps: int, seed: int, pin: bool = False
+               ) -> tuple[float, float, float, float, float]:
     """Median and p95 [us] of one ik_step towards moving targets near the current pose (wall
-    clock, then CPU time)."""
+    clock, then CPU time), and the median of pinocchio's stacked-Jacobian step on the same
+    targets (NaN without pinocchio)."""
     model = armik.load_model(source)
     rng = np.random.default_rng(seed)
     q = model.rest_pose()
     poses = model.forward(q)
     base = [poses[lk][:3, 3] for lk in links]
-    times, cpu = [], []
+    peer = peers.PinStep(model, links) if pin else None
+    qp = peer.q(q) if peer is not None else None
+    times, cpu, ptimes = [], [], []
     for i in range(reps):
         offs = 0.05 * np.sin(0.01 * i + np.arange(len(links)))[:, None] * rng.normal(size=(1, 3))
-        pins = [armik.Pin(lk, (0.0, 0.0, 0.0), b + o) for lk, b, o in zip(links, base, offs)]
+        targets = [b + o for b, o in zip(base, offs)]
+        pins = [armik.Pin(lk, (0.0, 0.0, 0.0), t) for lk, t in zip(links, targets)]
         c0 = time.process_time()
         t0 = time.perf_counter()
         q = armik.ik_step(model, pins, q, damping=1e-3)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
-    return (*median_p95(times, 1e6), *median_p95(cpu, 1e6))
+        if peer is not None:
+            t0 = time.perf_counter()
+            qp = peer.step(qp, targets, 1e-3)
+            ptimes.append(time.perf_counter() - t0)
+    pmed = median_p95(ptimes, 1e6)[0] if ptimes else math.nan
+    return (*median_p95(times, 1e6), *median_p95(cpu, 1e6), pmed)
 
 
-def bench_full_pose(label: str, source: str, link: str, n: int, seed: int
+def bench_full_pose(label: str, source: str, link: str, n: int, seed: int, rtb: bool = False
                     ) -> dict[str, float]:
-    """Full 6-DoF targets (the end link's pose at random q within limits) from the rest pose."""
+    """Full 6-DoF targets (the end link's pose at random q within limits) from the rest pose;
+    rtb's ik_LM with the full mask on the same goals."""
     model = armik.load_model(source)
     rng = np.random.default_rng(seed)
     lo, hi = model.limits.lower, model.limits.upper
     goals = [model.forward(rng.uniform(lo, hi))[link] for _ in range(n)]
-    times, cpu, iters = [], [], []
-    ok = 0
+    ets = peers.ets_for(model, link) if rtb else None
+    cols = list(model.moving_entries(link))
+    times, cpu, iters, ptimes = [], [], [], []
+    ok = pok = 0
     for T in goals:
         tasks = list(armik.full_pose(link, T))
         c0 = time.process_time()
@@ -122,10 +170,17 @@ def bench_full_pose(label: str, source: str, link: str, n: int, seed: int
         d = float(np.linalg.norm(got[:3, 3] - T[:3, 3]))
         a = float(np.linalg.norm(log_so3(T[:3, :3] @ got[:3, :3].T)))
         ok += model.limits.contains(res.q) and d <= 1e-6 and a <= 1e-6
+        if ets is not None:
+            t0 = time.perf_counter()
+            qp = peers.ik_lm(ets, T, model.rest_pose()[cols], full=True)
+            ptimes.append(time.perf_counter() - t0)
+            pok += _peer_ok(model, link, qp, T, full=True)
     return {"label": label, "dof": model.dof, "ok": 100.0 * ok / n,
             **dict(zip(("med_ms", "p95_ms"), median_p95(times, 1e3))),
             **dict(zip(("cpu_med_ms", "cpu_p95_ms"), median_p95(cpu, 1e3))),
-            "iters": statistics.median(iters)}
+            "iters": statistics.median(iters),
+            "rtb_ms": median_p95(ptimes, 1e3)[0] if ptimes else math.nan,
+            "rtb_ok": 100.0 * pok / n if ptimes else math.nan}
 
 
 def _turn_deg(A: np.ndarray, B: np.ndarray) -> float:
@@ -177,48 +232,64 @@ def bench_posture_step(reps: int, seed: int) -> tuple[float, float]:
     return median_p95(times, 1e6)
 
 
+def _ratio(a: float, b: float) -> str:
+    return f"{a / b:.2f}x" if math.isfinite(b) and b > 0 else "n/a"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=500, help="targets per chain")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reps", type=int, default=3000, help="ik_step calls per step benchmark")
     ap.add_argument("--n-pose", type=int, default=200, help="targets per full-pose chain")
+    ap.add_argument("--no-peers", action="store_true", help="armik's figures only")
     args = ap.parse_args()
+    have = {} if args.no_peers else peers.available()
+    rtb, pin = "rtb" in have, "pin" in have
     load = load_average()
     print(f"armik IK benchmark: {args.n} random reachable targets per chain, seed {args.seed}, "
           f"solve_ik from the rest pose, tol 1e-6 m; {os.cpu_count()} CPUs, load {load:.2f}")
+    print("peers in this run: " + (", ".join(f"{'roboticstoolbox' if k == 'rtb' else 'pinocchio'}"
+                                             f" {v}" for k, v in have.items()) or "none"))
     head = (f"{'chain':<14}{'dof':>4}{'ok@1e-4':>9}{'ok@1e-6':>9}{'median ms':>11}"
-            f"{'p95 ms':>8}{'cpu med':>9}{'cpu p95':>9}{'med iters':>11}")
+            f"{'p95 ms':>8}{'cpu med':>9}{'med iters':>11}{'rtb ms':>9}{'rtb ok':>8}"
+            f"{'ratio':>8}")
     print(head)
     print("-" * len(head))
     for label, source, link in CHAINS:
-        r = bench_chain(label, source, link, args.n, args.seed)
+        r = bench_chain(label, source, link, args.n, args.seed, rtb)
         print(f"{r['label']:<14}{r['dof']:>4}{r['ok4']:>8.1f}%{r['ok6']:>8.1f}%"
               f"{r['med_ms']:>11.3f}{r['p95_ms']:>8.3f}{r['cpu_med_ms']:>9.3f}"
-              f"{r['cpu_p95_ms']:>9.3f}{r['iters']:>11.0f}")
-    print("targets: ok@1e-6 >= 99.8 %, median <= 0.3 ms, p95 <= 1 ms")
+              f"{r['iters']:>11.0f}{peers.finite(r['rtb_ms']):>9}{r['rtb_ok']:>7.1f}%"
+              f"{_ratio(r['med_ms'], r['rtb_ms']):>8}", flush=True)
+    print("targets: ok@1e-6 >= 99.8 %, median <= 2x rtb ik_LM (position mask) in this run")
     print()
     head = (f"{'one ik_step':<30}{'median us':>11}{'p95 us':>8}{'cpu med':>9}{'cpu p95':>9}"
-            f"{'target us':>11}")
+            f"{'pin us':>9}{'ratio':>8}")
     print(head)
     print("-" * len(head))
-    for label, source, links, target in (
-        ("planar10, 1 pin", "planar10", ("tip",), 40),
-        ("humanoid, 4 pins (hands+feet)", "humanoid", HUMANOID_PINS, 150),
+    for label, source, links in (
+        ("planar10, 1 pin", "planar10", ("tip",)),
+        ("humanoid, 4 pins (hands+feet)", "humanoid", HUMANOID_PINS),
     ):
-        med, p95, cmed, cp95 = bench_step(source, links, args.reps, args.seed)
-        print(f"{label:<30}{med:>11.1f}{p95:>8.1f}{cmed:>9.1f}{cp95:>9.1f}{target:>11}")
+        med, p95, cmed, cp95, pmed = bench_step(source, links, args.reps, args.seed, pin)
+        print(f"{label:<30}{med:>11.1f}{p95:>8.1f}{cmed:>9.1f}{cp95:>9.1f}"
+              f"{pmed:>9.1f}{_ratio(med, pmed):>8}", flush=True)
+    print("target: <= 0.5x pinocchio's stacked-Jacobian step (same targets) in this run")
     print()
     head = (f"{'full pose (Pin+Orient)':<22}{'dof':>4}{'ok@1e-6':>9}{'median ms':>11}"
-            f"{'p95 ms':>8}{'cpu med':>9}{'cpu p95':>9}{'med iters':>11}")
+            f"{'p95 ms':>8}{'cpu med':>9}{'med iters':>11}{'rtb ms':>9}{'rtb ok':>8}"
+            f"{'ratio':>8}")
     print(head)
     print("-" * len(head))
     for label, source, link in CHAINS[3:]:
-        r = bench_full_pose(label, source, link, args.n_pose, args.seed)
+        r = bench_full_pose(label, source, link, args.n_pose, args.seed, rtb)
         print(f"{r['label']:<22}{r['dof']:>4}{r['ok']:>8.1f}%{r['med_ms']:>11.3f}"
-              f"{r['p95_ms']:>8.3f}{r['cpu_med_ms']:>9.3f}{r['cpu_p95_ms']:>9.3f}"
-              f"{r['iters']:>11.0f}")
-    print("ok: within limits, 1e-6 m and 1e-6 rad")
+              f"{r['p95_ms']:>8.3f}{r['cpu_med_ms']:>9.3f}{r['iters']:>11.0f}"
+              f"{peers.finite(r['rtb_ms']):>9}{r['rtb_ok']:>7.1f}%"
+              f"{_ratio(r['med_ms'], r['rtb_ms']):>8}", flush=True)
+    print("ok: within limits, 1e-6 m and 1e-6 rad; targets: ok >= 99.8 %, median <= 2x rtb "
+          "ik_LM (full mask) in this run")
     print()
     r = bench_natural_posture(max(20, args.n_pose // 4), args.seed)
     print(f"natural posture (humanoid, feet + right hand above the shoulder): ok {r['ok']:.1f}% "
