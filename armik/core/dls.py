@@ -22,7 +22,7 @@ import numpy as np
 
 from armik.core import codegen, normal_equations
 from armik.core import kernel as K
-from armik.core.limits import TWO_PI, wrap_angle
+from armik.core.limits import TWO_PI
 from armik.core.linsolve import solve3, solve_spd
 from armik.core.pins import Pin
 from armik.core.tree import Model
@@ -420,14 +420,17 @@ class Problem:
         active set keeps them)."""
         qn = q[:]
         hits: list[tuple[int, float]] = []
+        fmod = math.fmod
         for c, qi, lo, hi, wr, base in self.st.colinfo:
             if fixed and c in fixed:
                 v = q[qi] + fixed[c]
                 qn[qi] = lo if v < lo else hi if v > hi else v
                 continue
             v = q[qi] + dq[c]
-            if wr:
-                v = wrap_angle(v, base)
+            if wr:  # limits.wrap_angle, inlined (the hot loop of every step)
+                v = base + fmod(v - base, TWO_PI)
+                if v < base:
+                    v += TWO_PI
             elif v < lo or v > hi:
                 hits.append((c, (lo if v < lo else hi) - q[qi]))
                 v = lo if v < lo else hi

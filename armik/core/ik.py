@@ -55,6 +55,12 @@ def _start(model: Model, q: Sequence[float] | F64 | None) -> list[float]:
     into the limits; the rest pose when ``q`` is None."""
     if q is None:
         return model.rest_pose().tolist()  # type: ignore[no-any-return]
+    if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.dof,):
+        # the common case (a float vector of the right size) checked in one pass over a list;
+        # anything it does not pass goes through the checks below for their message
+        qv = q.tolist()
+        if all(-checks.MAX_Q <= v <= checks.MAX_Q for v in qv):  # False for NaN
+            return model.project_list(qv)
     qv = checks.q_vector(q, model.dof, model.q_names, model.name)
     return checks.q_bounded(model.project_list(qv), model.q_names)
 
