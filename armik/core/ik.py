@@ -26,6 +26,7 @@ from armik.core.fasttasks import FastEval, FastTaskProblem, supports
 from armik.core.limits import TWO_PI
 from armik.core.pins import Pin
 from armik.core.taskproblem import TaskEval, TaskProblem
+from armik.core.tasks import Aim, Orient
 from armik.core.tree import Model
 from armik.errors import IKError
 
@@ -170,6 +171,10 @@ def _polish(prob: AnyProblem, ev: AnyEval, damping: float, max_step: float, tol2
 
 
 _SHAPE_ITERATIONS = 40  # iterations with the postures before the targets are solved alone
+# default budgets: pins alone, and mixes with an orientation target (Orient, Aim)
+_ITERATIONS, _RESTARTS = 150, 8
+_TURN_ITERATIONS, _TURN_RESTARTS = 400, 24
+_TURNS = (Orient, Aim)
 
 
 def solve_ik(
@@ -178,10 +183,10 @@ def solve_ik(
     q0: Sequence[float] | F64 | None = None,
     *,
     tol: float = 1e-6,
-    max_iterations: int = 150,
+    max_iterations: int | None = None,
     damping: float = 1e-12,
     max_step: float = 1.2,
-    max_restarts: int = 8,
+    max_restarts: int | None = None,
     seed: int = 0,
 ) -> IKResult:
     """Solve to tolerance: every target task within ``tol`` ([m] for pins, [rad] for Orient
@@ -195,11 +200,22 @@ def solve_ik(
     taken to be unreachable or conflicting, and the solve ends at that (weighted) closest point.
     ``iterations`` counts every iteration of every attempt (at most ``max_iterations``).
 
+    ``max_iterations`` and ``max_restarts`` default to 150 and 8 when every target is a
+    :class:`Pin`, and to 400 and 24 when an Orient or Aim is among them: under joint limits an
+    orientation target has more local minima, so more attempts are needed (Panda, 400 random
+    full poses from the rest pose: 97.2 % within 1e-6 m and 1e-6 rad at 150/8, 100 % at 400/24;
+    the median solve is the same, only the rare hard goals use the larger budget).
+
     With a :class:`~armik.core.tasks.Posture` among the tasks, the solve first runs up to 40
     plain LM iterations on every task (the posture shapes where the targets are met), then
     solves the target tasks alone from there, to the tolerance (a posture is never a target).
     """
     tol = checks.number(tol, "tol", lo_open=True, hi=1.0)
+    turns = any(type(t) in _TURNS for t in tasks) if isinstance(tasks, Sequence) else True
+    if max_iterations is None:
+        max_iterations = _TURN_ITERATIONS if turns else _ITERATIONS
+    if max_restarts is None:
+        max_restarts = _TURN_RESTARTS if turns else _RESTARTS
     max_iterations = checks.count(max_iterations, "max_iterations")
     damping = checks.number(damping, "damping")
     max_step = checks.number(max_step, "max_step", lo_open=True, hi=1e3)

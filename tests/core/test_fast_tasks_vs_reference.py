@@ -9,6 +9,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -101,3 +102,22 @@ def test_a_task_type_of_the_callers_runs_on_the_reference():
     assert not supports(m, tasks)
     assert isinstance(ik._problem(m, tasks), TaskProblem)
     assert math.isfinite(armik.solve_ik(m, tasks).error)
+
+
+@pytest.mark.parametrize("source", ["ur5", "panda"])
+def test_full_pose_solves_take_the_float_path_and_reach_1e6(source):
+    """Random reachable full poses (seed 3's fourth Panda goal needed 10 restarts: it failed
+    at the pins' budget of 150 iterations and 8 restarts)."""
+    m = armik.load_model(f"benchmarks/urdf/{source}.urdf")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        T = m.forward(rng.uniform(m.limits.lower, m.limits.upper))["tool0"]
+        tasks = list(armik.full_pose("tool0", T))
+        assert isinstance(ik._problem(m, tasks), FastTaskProblem)
+        res = armik.solve_ik(m, tasks)
+        got = m.forward(res.q)["tool0"]
+        assert res.converged
+        assert np.linalg.norm(got[:3, 3] - T[:3, 3]) <= 1e-6
+        assert np.linalg.norm(log_so3(T[:3, :3] @ got[:3, :3].T)) <= 1e-6
+        assert m.limits.contains(res.q)
+        assert res.iterations <= 400 and res.restarts <= 24
