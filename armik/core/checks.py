@@ -75,6 +75,8 @@ def number(value: object, what: str, *, lo: float = 0.0, lo_open: bool = False,
 
 def count(value: object, what: str, *, hi: int = 10**9) -> int:
     """``value`` as an int in ``[0, hi]`` (bool refused), else IKError."""
+    if type(value) is int and 0 <= value <= hi:  # the common case, without the checks below
+        return value
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
             0 <= int(value) <= hi):
         raise IKError(f"{what} must be a whole number from 0 to {hi}, got {value!r:.40}")

@@ -69,7 +69,7 @@ def _start(model: Model, q: Sequence[float] | F64 | None) -> list[float]:
 def _problem(model: Model, tasks: Sequence[object]) -> AnyProblem:
     """The fast path for position pins, the float task path for any other mix of the built-in
     tasks, else (a task type of the caller's) the reference."""
-    if not isinstance(tasks, Sequence):
+    if type(tasks) is not list and type(tasks) is not tuple and not isinstance(tasks, Sequence):
         try:
             tasks = list(tasks)
         except TypeError:
@@ -211,7 +211,9 @@ def solve_ik(
     solves the target tasks alone from there, to the tolerance (a posture is never a target).
     """
     tol = checks.number(tol, "tol", lo_open=True, hi=1.0)
-    turns = any(type(t) in _TURNS for t in tasks) if isinstance(tasks, Sequence) else True
+    turns = (any(type(t) in _TURNS for t in tasks)
+             if type(tasks) is list or type(tasks) is tuple or isinstance(tasks, Sequence)
+             else True)
     if max_iterations is None:
         max_iterations = _TURN_ITERATIONS if turns else _ITERATIONS
     if max_restarts is None:
