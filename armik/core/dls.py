@@ -15,7 +15,6 @@ entries wrap; a ball rotation vector longer than pi is replaced by the equivalen
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -28,7 +27,7 @@ from armik.core.pins import Pin
 from armik.core.tree import Model
 from armik.errors import IKError, UnknownNameError
 
-_CACHE_SIZE = 256  # memoised structures per model
+_CACHE_SIZE = 256  # structures a solver keeps per model
 
 # per column: (c, qi, lower, upper, wraps, wrap_base)
 ColInfo = tuple[int, int, float, float, bool, float]
@@ -111,23 +110,18 @@ class Structure:
                 self.col_group[c] = g
 
 
-# the solver's memo: per model (weakly held, so a dropped model takes its entries along), the
-# Structure of each tuple of pinned links. The model itself holds no solver cache.
-_STRUCTURES: weakref.WeakKeyDictionary[Model, dict[tuple[int, ...], Structure]] = (
-    weakref.WeakKeyDictionary())
-
-
-def structure(model: Model, lis: tuple[int, ...]) -> Structure:
-    """The memoised :class:`Structure` of ``model`` for pins on links ``lis`` (in pin order)."""
-    cache = _STRUCTURES.get(model)
-    if cache is None:
-        cache = _STRUCTURES.setdefault(model, {})
-    st = cache.get(lis)
-    if not isinstance(st, Structure):
+def structure(model: Model, lis: tuple[int, ...],
+              table: dict[tuple[int, ...], Structure] | None = None) -> Structure:
+    """The :class:`Structure` of ``model`` for pins on links ``lis`` (in pin order), from
+    ``table`` (a solver's, :class:`armik.core.ik.Solver`) when it has it, else built (and kept
+    there)."""
+    st = None if table is None else table.get(lis)
+    if st is None:
         st = Structure(model, lis)
-        if len(cache) >= _CACHE_SIZE:
-            cache.clear()  # a memo, not state: many distinct pin sets just rebuild
-        cache[lis] = st
+        if table is not None:
+            if len(table) >= _CACHE_SIZE:
+                table.clear()  # a memo, not state: many distinct pin sets just rebuild
+            table[lis] = st
     return st
 
 
@@ -148,9 +142,11 @@ class Eval:
 
 
 class Problem:
-    """Pins bound to a model's memoised structure."""
+    """Pins bound to a model's structure, from ``structures`` (a solver's table of them; by
+    default that of the model's solver, :func:`armik.core.ik.solver_for`)."""
 
-    def __init__(self, model: Model, pins: Sequence[Pin]) -> None:
+    def __init__(self, model: Model, pins: Sequence[Pin],
+                 structures: dict[tuple[int, ...], Structure] | None = None) -> None:
         if not pins:
             raise IKError("IK needs at least one Pin")
         index = model._link_index
@@ -161,7 +157,11 @@ class Problem:
                 raise UnknownNameError("link", p.link, model.link_names,
                                        context=f"Pin {i} (model '{model.name}')")
             lis.append(li)
-        st = structure(model, tuple(lis))
+        if structures is None:
+            from armik.core.ik import solver_for  # deferred: ik builds on this module
+
+            structures = solver_for(model).structures
+        st = structure(model, tuple(lis), structures)
         self.st = st
         self.pins = [(li, p.point, p.target, p.weight) for li, p in zip(lis, pins)]
         self.sw = [math.sqrt(p.weight) for p in pins]

@@ -17,7 +17,6 @@ Only the built-in task types on joint kinds listed in :data:`KINDS` take this pa
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -36,7 +35,7 @@ F64 = NDArray[np.float64]
 
 KINDS = frozenset((K.K_REVOLUTE, K.K_PRISMATIC, K.K_BALL))  # movable kinds with a float case
 _TYPES = (Pin, Orient, Aim, Posture)
-_CACHE_SIZE = 256  # plans per model
+_CACHE_SIZE = 256  # plans a solver keeps per model
 
 
 def supports(model: Model, tasks: Sequence[object]) -> bool:
@@ -152,21 +151,17 @@ class Plan:
         self.scaled = not model.uniform_stiffness
 
 
-_PLANS: weakref.WeakKeyDictionary[Model, dict[tuple[tuple[int, int], ...], Plan]] = (
-    weakref.WeakKeyDictionary())
-
-
-def plan(model: Model, key: tuple[tuple[int, int], ...]) -> Plan:
-    """The memoised :class:`Plan` of ``model`` for tasks of (kind, link index) ``key``."""
-    cache = _PLANS.get(model)
-    if cache is None:
-        cache = _PLANS.setdefault(model, {})
-    p = cache.get(key)
+def plan(model: Model, key: tuple[tuple[int, int], ...],
+         table: dict[tuple[tuple[int, int], ...], Plan] | None = None) -> Plan:
+    """The :class:`Plan` of ``model`` for tasks of (kind, link index) ``key``, from ``table``
+    (a solver's, :class:`armik.core.ik.Solver`) when it has it, else built (and kept there)."""
+    p = None if table is None else table.get(key)
     if p is None:
         p = Plan(model, key)
-        if len(cache) >= _CACHE_SIZE:
-            cache.clear()
-        cache[key] = p
+        if table is not None:
+            if len(table) >= _CACHE_SIZE:
+                table.clear()
+            table[key] = p
     return p
 
 
@@ -194,10 +189,12 @@ class FastEval:
 
 
 class FastTaskProblem:
-    """Tasks bound to a model's memoised :class:`Plan`; the interface of
+    """Tasks bound to a model's :class:`Plan` (from ``plans``, a solver's table; by default that
+    of the model's solver); the interface of
     :class:`armik.core.taskproblem.TaskProblem` (``evaluate``, ``columns``, ``step``)."""
 
-    def __init__(self, model: Model, tasks: Sequence[object]) -> None:
+    def __init__(self, model: Model, tasks: Sequence[object],
+                 plans: dict[tuple[tuple[int, int], ...], Plan] | None = None) -> None:
         index = model._link_index
         specs: list[tuple[object, ...]] = []
         key: list[tuple[int, int]] = []
@@ -232,7 +229,11 @@ class FastTaskProblem:
         self.hard = [type(t) is not Posture for t in tasks]
         self.specs = specs
         self.sw = [math.sqrt(s[2]) for s in specs]  # type: ignore[arg-type]
-        self.plan = plan(model, tuple(key))
+        if plans is None:
+            from armik.core.ik import solver_for  # deferred: ik builds on this module
+
+            plans = solver_for(model).plans
+        self.plan = plan(model, tuple(key), plans)
         self.dense = any(s[0] == _POSTURE for s in specs)
         self.caps: list[float] | None = None
         self.wraps = model._wraps_list

@@ -18,6 +18,7 @@ from armik.core import ik
 from armik.core.fasttasks import FastTaskProblem, jr_inv9, log9, supports
 from armik.core.so3 import exp_so3, log_so3, right_jacobian_inverse_so3
 from armik.core.taskproblem import TaskProblem
+from armik.errors import IKError
 from tests.helpers.strategies import models
 
 
@@ -100,7 +101,7 @@ def test_a_task_type_of_the_callers_runs_on_the_reference():
 
     tasks = [Half("tip", (0, 0, 0), (0.2, 0.1, 0.0)), armik.Posture(m.rest_pose(), 0.01)]
     assert not supports(m, tasks)
-    assert isinstance(ik._problem(m, tasks), TaskProblem)
+    assert isinstance(ik.Solver(m).problem(tasks), TaskProblem)
     assert math.isfinite(armik.solve_ik(m, tasks).error)
 
 
@@ -113,7 +114,7 @@ def test_full_pose_solves_take_the_float_path_and_reach_1e6(source):
     for _ in range(5):
         T = m.forward(rng.uniform(m.limits.lower, m.limits.upper))["tool0"]
         tasks = list(armik.full_pose("tool0", T))
-        assert isinstance(ik._problem(m, tasks), FastTaskProblem)
+        assert isinstance(ik.Solver(m).problem(tasks), FastTaskProblem)
         res = armik.solve_ik(m, tasks)
         got = m.forward(res.q)["tool0"]
         assert res.converged
@@ -121,3 +122,22 @@ def test_full_pose_solves_take_the_float_path_and_reach_1e6(source):
         assert np.linalg.norm(log_so3(T[:3, :3] @ got[:3, :3].T)) <= 1e-6
         assert m.limits.contains(res.q)
         assert res.iterations <= 400 and res.restarts <= 24
+
+
+def test_the_solver_owns_the_compiled_code_and_the_model_holds_none():
+    m = armik.load_model("planar10")
+    before = set(vars(m))
+    solver = ik.Solver(m)
+    pins = [armik.Pin("tip", (0, 0, 0), (0.3, 0.4, 0.0))]
+    a = solver.solve(pins)
+    assert len(solver.structures) == 1 and not solver.plans
+    solver.step([*pins, armik.Orient("tip", (0.0, 0.0, 0.3))], a.q)
+    assert len(solver.plans) == 1
+    # the same answers as the free functions (which use the one solver kept per model)
+    b = armik.solve_ik(m, pins)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert ik.solver_for(m) is ik.solver_for(m) and ik.solver_for(m) is not solver
+    assert ik.solver_for(solver) is solver
+    assert set(vars(m)) == before  # nothing stored on the (immutable) model
+    with pytest.raises(IKError, match="IK needs a Model"):
+        armik.solve_ik("planar10", pins)  # type: ignore[arg-type]
