@@ -272,10 +272,14 @@ class FastTaskProblem:
                 r3 = (tx - pw[0], ty - pw[1], tz - pw[2])
                 extra.append(pw)
             elif kind == _ORIENT:
-                T = spec[3]
+                t0, t1, t2, t3, t4, t5, t6, t7, t8 = spec[3]  # type: ignore[misc]
+                q0, q1, q2, q3, q4, q5, q6, q7, q8 = R
                 # log(R_target R^T)
-                r3 = log9(tuple(T[3 * i] * R[3 * j] + T[3 * i + 1] * R[3 * j + 1]  # type: ignore[index, arg-type]
-                                + T[3 * i + 2] * R[3 * j + 2] for i in range(3) for j in range(3)))
+                r3 = log9((t0 * q0 + t1 * q1 + t2 * q2, t0 * q3 + t1 * q4 + t2 * q5,
+                           t0 * q6 + t1 * q7 + t2 * q8, t3 * q0 + t4 * q1 + t5 * q2,
+                           t3 * q3 + t4 * q4 + t5 * q5, t3 * q6 + t4 * q7 + t5 * q8,
+                           t6 * q0 + t7 * q1 + t8 * q2, t6 * q3 + t7 * q4 + t8 * q5,
+                           t6 * q6 + t7 * q7 + t8 * q8))
                 extra.append(r3)
             else:
                 ax, ay, az = spec[3]  # type: ignore[misc]
@@ -339,15 +343,24 @@ class FastTaskProblem:
                 continue
             if kind == _ORIENT:
                 G = jr_inv9(*ex)  # type: ignore[misc]
-                g = ((G[0], G[1], G[2]), (G[3], G[4], G[5]), (G[6], G[7], G[8]))
-            else:
-                g = _aim_gain(ex, spec[4], spec[5], spec[6])  # type: ignore[arg-type]
-            for g0, g1, g2 in g:
-                row = [0.0] * nc
-                for c, kd, a, _o in axes:
+                g00, g01, g02, g10, g11, g12, g20, g21, g22 = G
+                r0, r1, r2 = [0.0] * nc, [0.0] * nc, [0.0] * nc
+                for c, kd, a, _o in axes:  # the rows sqrt(w) G J_w, one pass over the columns
                     if kd != K.K_PRISMATIC:
-                        row[c] = sw * (g0 * a[0] + g1 * a[1] + g2 * a[2])
-                rows.append(row)
+                        a0, a1, a2 = a
+                        r0[c] = sw * (g00 * a0 + g01 * a1 + g02 * a2)
+                        r1[c] = sw * (g10 * a0 + g11 * a1 + g12 * a2)
+                        r2[c] = sw * (g20 * a0 + g21 * a1 + g22 * a2)
+                rows += (r0, r1, r2)
+                continue
+            (g00, g01, g02), (g10, g11, g12) = _aim_gain(ex, spec[4], spec[5], spec[6])  # type: ignore[arg-type]
+            r0, r1 = [0.0] * nc, [0.0] * nc
+            for c, kd, a, _o in axes:
+                if kd != K.K_PRISMATIC:
+                    a0, a1, a2 = a
+                    r0[c] = sw * (g00 * a0 + g01 * a1 + g02 * a2)
+                    r1[c] = sw * (g10 * a0 + g11 * a1 + g12 * a2)
+            rows += (r0, r1)
         if not self.dense:
             ev.J = np.array(rows)
             return ev.J
@@ -415,20 +428,18 @@ class FastTaskProblem:
             if rf is not None:
                 Jt = Jt * rf
         m, n = Jt.shape
-        if m < n:
-            A = Jt @ Jt.T
-            A.flat[:: m + 1] += lam
-            if m <= FULL_MAX:
-                out = np.array(solve_spd_full(A.ravel().tolist(), e.tolist())) @ Jt
-            else:
-                out = np.linalg.solve(A, e) @ Jt
+        k = m if m < n else n
+        A = Jt @ Jt.T if m < n else Jt.T @ Jt
+        b = e if m < n else e @ Jt
+        if k <= FULL_MAX:
+            a = A.ravel().tolist()
+            for i in range(0, k * k, k + 1):
+                a[i] += lam
+            y = np.array(solve_spd_full(a, b.tolist()))
         else:
-            A = Jt.T @ Jt
-            A.flat[:: n + 1] += lam
-            if n <= FULL_MAX:
-                out = np.array(solve_spd_full(A.ravel().tolist(), (e @ Jt).tolist()))
-            else:
-                out = np.linalg.solve(A, e @ Jt)
+            A.flat[:: k + 1] += lam
+            y = np.linalg.solve(A, b)
+        out = y @ Jt if m < n else y
         if rf is not None:
             out = out * rf
         if len(free) == pl.nc:
