@@ -205,8 +205,8 @@ class FastTaskProblem:
                     raise IKError(f"Posture reference has {t.reference.shape[0]} entries, "  # type: ignore[attr-defined]
                                   f"model '{model.name}' needs {model.dof}")
                 key.append((_POSTURE, -1))
-                specs.append((_POSTURE, -1, 1.0, [float(v) for v in t.reference],  # type: ignore[attr-defined]
-                              [math.sqrt(float(v)) for v in t.weights]))  # type: ignore[attr-defined]
+                specs.append((_POSTURE, -1, 1.0, t.reference.tolist(),  # type: ignore[attr-defined]
+                              np.sqrt(t.weights).tolist()))  # type: ignore[attr-defined]
                 continue
             li = index.get(t.link)  # type: ignore[attr-defined]
             if li is None:
@@ -317,6 +317,7 @@ class FastTaskProblem:
         q, Rs, ps = ev.q, ev.Rs, ev.ps
         rows: list[list[float]] = []
         ang_cache: dict[int, list[tuple[int, int, K.P3, K.P3 | None]]] = {}
+        balls: dict[int, K.R9] = {}  # child link -> R_world_child J_r(phi), shared by links
         post: list[tuple[int, list[float]]] = []
         for spec, sw, ex in zip(self.specs, self.sw, ev.extra):
             kind, li = spec[0], spec[1]
@@ -326,7 +327,7 @@ class FastTaskProblem:
                 continue
             axes = ang_cache.get(li)
             if axes is None:
-                axes = ang_cache[li] = self._axes(li, q, Rs, ps)
+                axes = ang_cache[li] = self._axes(li, q, Rs, ps, balls)
             if kind == _PIN:
                 wx, wy, wz = ex  # type: ignore[misc]
                 r0, r1, r2 = [0.0] * nc, [0.0] * nc, [0.0] * nc
@@ -373,8 +374,8 @@ class FastTaskProblem:
         ev.J = J
         return J
 
-    def _axes(self, li: int, q: list[float], Rs: list[K.R9], ps: list[K.P3]
-              ) -> list[tuple[int, int, K.P3, K.P3 | None]]:
+    def _axes(self, li: int, q: list[float], Rs: list[K.R9], ps: list[K.P3],
+              balls: dict[int, K.R9]) -> list[tuple[int, int, K.P3, K.P3 | None]]:
         """Per movable joint column above link ``li``: (compact column, kind, world axis
         (angular velocity per unit rate, or the slide direction), the joint's world origin)."""
         out: list[tuple[int, int, K.P3, K.P3 | None]] = []
@@ -396,7 +397,9 @@ class FastTaskProblem:
                                       R[3] * ax + R[4] * ay + R[5] * az,
                                       R[6] * ax + R[7] * ay + R[8] * az), None))
             elif kind == K.K_BALL:
-                W = K.mul9(R, K.right_jacobian9(q[qi], q[qi + 1], q[qi + 2]))
+                W = balls.get(child)  # type: ignore[assignment]
+                if W is None:
+                    W = balls[child] = K.mul9(R, K.right_jacobian9(q[qi], q[qi + 1], q[qi + 2]))
                 o = ps[child]
                 for k in range(3):
                     out.append((c + k, kind, (W[k], W[3 + k], W[6 + k]), o))

@@ -66,7 +66,7 @@ def _start(model: Model, q: Sequence[float] | F64 | None) -> list[float]:
         # the common case (a float vector of the right size) checked in one pass over a list;
         # anything it does not pass goes through the checks below for their message
         qv = q.tolist()
-        if all(-checks.MAX_Q <= v <= checks.MAX_Q for v in qv):  # False for NaN
+        if all(map(math.isfinite, qv)) and max(map(abs, qv), default=0.0) <= checks.MAX_Q:
             return model.project_list(qv)
     qv = checks.q_vector(q, model.dof, model.q_names, model.name)
     return checks.q_bounded(model.project_list(qv), model.q_names)
