@@ -24,7 +24,8 @@ run (planar3, planar10, desk_arm = OpenManipulator-X, UR5, Panda); full pose on 
 pinocchio's step on planar10 (1 pin) and the humanoid (4 pins).
 
 Times are wall clock (``perf_counter``) and, because the machine may be shared, also CPU time of
-this process (``process_time``), which excludes the time other processes held the CPU; the load
+this process (``process_time``), which excludes the time other processes held the CPU (for the
+peers too: "cpu ratio" compares CPU medians, "ratio" wall-clock medians); the load
 average at the start and at the end is printed with the tables. On a loaded box the p95 figures
 move from run to run by tens of percent: compare versions in alternating runs.
 """
@@ -83,7 +84,7 @@ def bench_chain(label: str, source: str, link: str, n: int, seed: int,
     goals = [model.forward(rng.uniform(lo, hi))[link] for _ in range(n)]
     ets = peers.ets_for(model, link) if rtb else None
     cols = list(model.moving_entries(link))
-    times, cpu, iters, ptimes = [], [], [], []
+    times, cpu, iters, ptimes, pcpu = [], [], [], [], []
     ok4 = ok6 = pok = 0
     for T in goals:
         target = T[:3, 3]
@@ -99,9 +100,11 @@ def bench_chain(label: str, source: str, link: str, n: int, seed: int,
         ok4 += inside and err <= 1e-4
         ok6 += inside and err <= 1e-6
         if ets is not None:
+            c0 = time.process_time()
             t0 = time.perf_counter()
             qp = peers.ik_lm(ets, T, q_rest[cols], full=False)
             ptimes.append(time.perf_counter() - t0)
+            pcpu.append(time.process_time() - c0)
             pok += _peer_ok(model, link, qp, T, full=False)
     return {
         "label": label,
@@ -112,15 +115,16 @@ def bench_chain(label: str, source: str, link: str, n: int, seed: int,
         **dict(zip(("cpu_med_ms", "cpu_p95_ms"), median_p95(cpu, 1e3))),
         "iters": statistics.median(iters),
         "rtb_ms": median_p95(ptimes, 1e3)[0] if ptimes else math.nan,
+        "rtb_cpu_ms": median_p95(pcpu, 1e3)[0] if pcpu else math.nan,
         "rtb_ok": 100.0 * pok / n if ptimes else math.nan,
     }
 
 
 def bench_step(source: str, links: tuple[str, ...], reps: int, seed: int, pin: bool = False
-               ) -> tuple[float, float, float, float, float]:
+               ) -> tuple[float, float, float, float, float, float]:
     """Median and p95 [us] of one ik_step towards moving targets near the current pose (wall
-    clock, then CPU time), and the median of pinocchio's stacked-Jacobian step on the same
-    targets (NaN without pinocchio)."""
+    clock, then CPU time), and the medians (wall, CPU) of pinocchio's stacked-Jacobian step on
+    the same targets (NaN without pinocchio)."""
     model = armik.load_model(source)
     rng = np.random.default_rng(seed)
     q = model.rest_pose()
@@ -128,7 +132,7 @@ def bench_step(source: str, links: tuple[str, ...], reps: int, seed: int, pin: b
     base = [poses[lk][:3, 3] for lk in links]
     peer = peers.PinStep(model, links) if pin else None
     qp = peer.q(q) if peer is not None else None
-    times, cpu, ptimes = [], [], []
+    times, cpu, ptimes, pcpu = [], [], [], []
     for i in range(reps):
         offs = 0.05 * np.sin(0.01 * i + np.arange(len(links)))[:, None] * rng.normal(size=(1, 3))
         targets = [b + o for b, o in zip(base, offs)]
@@ -139,11 +143,14 @@ def bench_step(source: str, links: tuple[str, ...], reps: int, seed: int, pin: b
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
         if peer is not None:
+            c0 = time.process_time()
             t0 = time.perf_counter()
             qp = peer.step(qp, targets, 1e-3)
             ptimes.append(time.perf_counter() - t0)
+            pcpu.append(time.process_time() - c0)
     pmed = median_p95(ptimes, 1e6)[0] if ptimes else math.nan
-    return (*median_p95(times, 1e6), *median_p95(cpu, 1e6), pmed)
+    pcmed = median_p95(pcpu, 1e6)[0] if pcpu else math.nan
+    return (*median_p95(times, 1e6), *median_p95(cpu, 1e6), pmed, pcmed)
 
 
 def bench_full_pose(label: str, source: str, link: str, n: int, seed: int, rtb: bool = False
@@ -156,7 +163,7 @@ def bench_full_pose(label: str, source: str, link: str, n: int, seed: int, rtb: 
     goals = [model.forward(rng.uniform(lo, hi))[link] for _ in range(n)]
     ets = peers.ets_for(model, link) if rtb else None
     cols = list(model.moving_entries(link))
-    times, cpu, iters, ptimes = [], [], [], []
+    times, cpu, iters, ptimes, pcpu = [], [], [], [], []
     ok = pok = 0
     for T in goals:
         tasks = list(armik.full_pose(link, T))
@@ -171,15 +178,18 @@ def bench_full_pose(label: str, source: str, link: str, n: int, seed: int, rtb: 
         a = float(np.linalg.norm(log_so3(T[:3, :3] @ got[:3, :3].T)))
         ok += model.limits.contains(res.q) and d <= 1e-6 and a <= 1e-6
         if ets is not None:
+            c0 = time.process_time()
             t0 = time.perf_counter()
             qp = peers.ik_lm(ets, T, model.rest_pose()[cols], full=True)
             ptimes.append(time.perf_counter() - t0)
+            pcpu.append(time.process_time() - c0)
             pok += _peer_ok(model, link, qp, T, full=True)
     return {"label": label, "dof": model.dof, "ok": 100.0 * ok / n,
             **dict(zip(("med_ms", "p95_ms"), median_p95(times, 1e3))),
             **dict(zip(("cpu_med_ms", "cpu_p95_ms"), median_p95(cpu, 1e3))),
             "iters": statistics.median(iters),
             "rtb_ms": median_p95(ptimes, 1e3)[0] if ptimes else math.nan,
+            "rtb_cpu_ms": median_p95(pcpu, 1e3)[0] if pcpu else math.nan,
             "rtb_ok": 100.0 * pok / n if ptimes else math.nan}
 
 
@@ -252,42 +262,46 @@ def main() -> None:
     print("peers in this run: " + (", ".join(f"{'roboticstoolbox' if k == 'rtb' else 'pinocchio'}"
                                              f" {v}" for k, v in have.items()) or "none"))
     head = (f"{'chain':<14}{'dof':>4}{'ok@1e-4':>9}{'ok@1e-6':>9}{'median ms':>11}"
-            f"{'p95 ms':>8}{'cpu med':>9}{'med iters':>11}{'rtb ms':>9}{'rtb ok':>8}"
-            f"{'ratio':>8}")
+            f"{'p95 ms':>8}{'cpu med':>9}{'med iters':>11}{'rtb ms':>9}{'rtb cpu':>9}"
+            f"{'rtb ok':>8}{'ratio':>8}{'cpu ratio':>10}")
     print(head)
     print("-" * len(head))
     for label, source, link in CHAINS:
         r = bench_chain(label, source, link, args.n, args.seed, rtb)
         print(f"{r['label']:<14}{r['dof']:>4}{r['ok4']:>8.1f}%{r['ok6']:>8.1f}%"
               f"{r['med_ms']:>11.3f}{r['p95_ms']:>8.3f}{r['cpu_med_ms']:>9.3f}"
-              f"{r['iters']:>11.0f}{peers.finite(r['rtb_ms']):>9}{r['rtb_ok']:>7.1f}%"
-              f"{_ratio(r['med_ms'], r['rtb_ms']):>8}", flush=True)
+              f"{r['iters']:>11.0f}{peers.finite(r['rtb_ms']):>9}"
+              f"{peers.finite(r['rtb_cpu_ms']):>9}{r['rtb_ok']:>7.1f}%"
+              f"{_ratio(r['med_ms'], r['rtb_ms']):>8}"
+              f"{_ratio(r['cpu_med_ms'], r['rtb_cpu_ms']):>10}", flush=True)
     print("targets: ok@1e-6 >= 99.8 %, median <= 2x rtb ik_LM (position mask) in this run")
     print()
     head = (f"{'one ik_step':<30}{'median us':>11}{'p95 us':>8}{'cpu med':>9}{'cpu p95':>9}"
-            f"{'pin us':>9}{'ratio':>8}")
+            f"{'pin us':>9}{'pin cpu':>9}{'ratio':>8}{'cpu ratio':>10}")
     print(head)
     print("-" * len(head))
     for label, source, links in (
         ("planar10, 1 pin", "planar10", ("tip",)),
         ("humanoid, 4 pins (hands+feet)", "humanoid", HUMANOID_PINS),
     ):
-        med, p95, cmed, cp95, pmed = bench_step(source, links, args.reps, args.seed, pin)
+        med, p95, cmed, cp95, pmed, pcmed = bench_step(source, links, args.reps, args.seed, pin)
         print(f"{label:<30}{med:>11.1f}{p95:>8.1f}{cmed:>9.1f}{cp95:>9.1f}"
-              f"{pmed:>9.1f}{_ratio(med, pmed):>8}", flush=True)
+              f"{pmed:>9.1f}{pcmed:>9.1f}{_ratio(med, pmed):>8}{_ratio(cmed, pcmed):>10}",
+              flush=True)
     print("target: <= 0.5x pinocchio's stacked-Jacobian step (same targets) in this run")
     print()
     head = (f"{'full pose (Pin+Orient)':<22}{'dof':>4}{'ok@1e-6':>9}{'median ms':>11}"
-            f"{'p95 ms':>8}{'cpu med':>9}{'med iters':>11}{'rtb ms':>9}{'rtb ok':>8}"
-            f"{'ratio':>8}")
+            f"{'p95 ms':>8}{'cpu med':>9}{'med iters':>11}{'rtb ms':>9}{'rtb cpu':>9}"
+            f"{'rtb ok':>8}{'ratio':>8}{'cpu ratio':>10}")
     print(head)
     print("-" * len(head))
     for label, source, link in CHAINS[3:]:
         r = bench_full_pose(label, source, link, args.n_pose, args.seed, rtb)
         print(f"{r['label']:<22}{r['dof']:>4}{r['ok']:>8.1f}%{r['med_ms']:>11.3f}"
               f"{r['p95_ms']:>8.3f}{r['cpu_med_ms']:>9.3f}{r['iters']:>11.0f}"
-              f"{peers.finite(r['rtb_ms']):>9}{r['rtb_ok']:>7.1f}%"
-              f"{_ratio(r['med_ms'], r['rtb_ms']):>8}", flush=True)
+              f"{peers.finite(r['rtb_ms']):>9}{peers.finite(r['rtb_cpu_ms']):>9}"
+              f"{r['rtb_ok']:>7.1f}%{_ratio(r['med_ms'], r['rtb_ms']):>8}"
+              f"{_ratio(r['cpu_med_ms'], r['rtb_cpu_ms']):>10}", flush=True)
     print("ok: within limits, 1e-6 m and 1e-6 rad; targets: ok >= 99.8 %, median <= 2x rtb "
           "ik_LM (full mask) in this run")
     print()
