@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 import armik
 from armik.core import ik
 from armik.core.fasttasks import FastTaskProblem, jr_inv9, log9, supports
+from armik.core.linsolve import FULL_MAX, SMALL_N, solve_spd, solve_spd_full
 from armik.core.so3 import exp_so3, log_so3, right_jacobian_inverse_so3
 from armik.core.taskproblem import TaskProblem
 from armik.errors import IKError
@@ -141,3 +142,20 @@ def test_the_solver_owns_the_compiled_code_and_the_model_holds_none():
     assert set(vars(m)) == before  # nothing stored on the (immutable) model
     with pytest.raises(IKError, match="IK needs a Model"):
         armik.solve_ik("planar10", pins)  # type: ignore[arg-type]
+
+
+@settings(max_examples=120, deadline=None)
+@given(st.integers(1, FULL_MAX), st.integers(0, 2**31), st.sampled_from([1e-9, 1e-3, 1.0]))
+def test_written_out_cholesky_equals_the_loop_and_numpy(n, seed, lam):
+    """solve_spd_full (what the task path solves with) does solve_spd's operations in its
+    order: bit-equal to it up to SMALL_N (where solve_spd loops in floats), and equal to numpy's
+    solve to rounding at every size it covers."""
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(n, n + 2))
+    A = M @ M.T + lam * np.eye(n)
+    b = rng.normal(size=n)
+    got = solve_spd_full(A.ravel().tolist(), b.tolist())
+    if n <= SMALL_N:
+        assert got == solve_spd(A.tolist(), b.tolist())
+    want = np.linalg.solve(A, b)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max() + 1e-12)
