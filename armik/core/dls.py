@@ -167,6 +167,10 @@ class Problem:
         self.sw = [math.sqrt(p.weight) for p in pins]
         self.caps: list[float] | None = None
         self.model_velocity = model._velocity_list
+        # one pin moving three or more columns, in compact order: its first solve is the 3x3
+        # m < n form written out in step (what _one does for it, without the bookkeeping)
+        self._one_pin = (len(pins) == 1 and st.layouts[0] is not None
+                         and st.idx[0] == list(range(st.nc)) and st.nc >= 3)
         # group -> (the columns it was built from, S, columns already removed from S)
         self._normal: dict[int, tuple[list[list[K.P3]], list[float], set[int]]] = {}
 
@@ -368,7 +372,20 @@ class Problem:
         """The next q (a new list) from ``ev``: damped direction, step clamp, active-set limits."""
         st = self.st
         q = ev.q
-        raw = self.direction(cols, ev.res, lam, None)
+        memo = self._normal.get(0) if self._one_pin else None
+        if memo is not None and memo[0] is cols and not memo[2]:  # J J^T as generated
+            a00, a01, a11, a02, a12, a22 = memo[1]
+            w = self.pins[0][3]
+            sw = self.sw[0]
+            ex, ey, ez = ev.res[0]
+            y0, y1, y2 = solve3(w * a00 + lam, w * a01, w * a02, w * a11 + lam, w * a12,
+                                w * a22 + lam, sw * ex, sw * ey, sw * ez)
+            y0 *= sw
+            y1 *= sw
+            y2 *= sw
+            raw = [0.0 + (x * y0 + y * y1 + z * y2) for x, y, z in cols[0]]
+        else:
+            raw = self.direction(cols, ev.res, lam, None)
         qn, hits = self._apply(q, self._clamp(self._unscaled(raw), max_step))
         if hits:
             qn = self._limited(ev, cols, lam, max_step, raw, hits)
