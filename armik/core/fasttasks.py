@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,6 +98,7 @@ def _aim_gain(u: K.P3, d: K.P3, b1: K.P3, b2: K.P3) -> tuple[K.P3, K.P3]:
     # A = -c I + u d^T (d(u x d) = A omega)
     A = (-c + ux * dx, ux * dy, ux * dz, uy * dx, -c + uy * dy, uy * dz,
          uz * dx, uz * dy, -c + uz * dz)
+    M: tuple[float, ...]
     if s < 1e-9:
         if c < 0.0:
             return b1, b2  # opposite: B
@@ -109,7 +111,7 @@ def _aim_gain(u: K.P3, d: K.P3, b1: K.P3, b2: K.P3) -> tuple[K.P3, K.P3]:
         v = (c * na[0] - s * wx, c * na[1] - s * wy, c * na[2] - s * wz)
         f = th / s
         n3 = (nx, ny, nz)
-        M = tuple(n3[i] * v[j] + f * (A[3 * i + j] - n3[i] * na[j])  # type: ignore[assignment]
+        M = tuple(n3[i] * v[j] + f * (A[3 * i + j] - n3[i] * na[j])
                   for i in range(3) for j in range(3))
     g = tuple(-(b[0] * M[j] + b[1] * M[3 + j] + b[2] * M[6 + j])
               for b in (b1, b2) for j in range(3))
@@ -176,7 +178,7 @@ class FastEval:
     __slots__ = ("E", "E_targets", "J", "Rs", "e", "err2", "extra", "ps", "q")
 
     def __init__(self, q: list[float], Rs: list[K.R9], ps: list[K.P3], e: list[float],
-                 extra: list[object], E: float, E_targets: float, err2: list[float]) -> None:
+                 extra: list[Any], E: float, E_targets: float, err2: list[float]) -> None:
         self.q = q
         self.Rs = Rs
         self.ps = ps
@@ -196,39 +198,40 @@ class FastTaskProblem:
     def __init__(self, model: Model, tasks: Sequence[object],
                  plans: dict[tuple[tuple[int, int], ...], Plan] | None = None) -> None:
         index = model._link_index
-        specs: list[tuple[object, ...]] = []
+        specs: list[tuple[Any, ...]] = []
         key: list[tuple[int, int]] = []
+        t: Any
         for i, t in enumerate(tasks):
             tp = type(t)
             if tp is Posture:
-                if t.reference.shape[0] != model.dof:  # type: ignore[attr-defined]
-                    raise IKError(f"Posture reference has {t.reference.shape[0]} entries, "  # type: ignore[attr-defined]
+                if t.reference.shape[0] != model.dof:
+                    raise IKError(f"Posture reference has {t.reference.shape[0]} entries, "
                                   f"model '{model.name}' needs {model.dof}")
                 key.append((_POSTURE, -1))
-                specs.append((_POSTURE, -1, 1.0, t.reference.tolist(),  # type: ignore[attr-defined]
-                              np.sqrt(t.weights).tolist()))  # type: ignore[attr-defined]
+                specs.append((_POSTURE, -1, 1.0, t.reference.tolist(),
+                              np.sqrt(t.weights).tolist()))
                 continue
-            li = index.get(t.link)  # type: ignore[attr-defined]
+            li = index.get(t.link)
             if li is None:
-                raise UnknownNameError("link", t.link, model.link_names,  # type: ignore[attr-defined]
+                raise UnknownNameError("link", t.link, model.link_names,
                                        context=f"{tp.__name__} {i} (model '{model.name}')")
-            w = float(t.weight)  # type: ignore[attr-defined]
+            w = float(t.weight)
             if tp is Pin:
                 key.append((_PIN, li))
-                specs.append((_PIN, li, w, t.point, t.target))  # type: ignore[attr-defined]
+                specs.append((_PIN, li, w, t.point, t.target))
             elif tp is Orient:
                 key.append((_ORIENT, li))
-                specs.append((_ORIENT, li, w, tuple(float(v) for v in t.rotation.ravel())))  # type: ignore[attr-defined]
+                specs.append((_ORIENT, li, w, tuple(float(v) for v in t.rotation.ravel())))
             else:
-                b1, b2 = t._b  # type: ignore[attr-defined]
+                b1, b2 = t._b
                 key.append((_AIM, li))
-                specs.append((_AIM, li, w, t.axis, t.direction,  # type: ignore[attr-defined]
+                specs.append((_AIM, li, w, t.axis, t.direction,
                               tuple(float(v) for v in b1), tuple(float(v) for v in b2)))
         self.model = model
         self.tasks = list(tasks)
         self.hard = [type(t) is not Posture for t in tasks]
         self.specs = specs
-        self.sw = [math.sqrt(s[2]) for s in specs]  # type: ignore[arg-type]
+        self.sw = [math.sqrt(s[2]) for s in specs]
         if plans is None:
             from armik.core.ik import solver_for  # deferred: ik builds on this module
 
@@ -246,15 +249,15 @@ class FastTaskProblem:
         ps: list[K.P3] = [K.ZERO3] * n
         pl.fk(q, Rs, ps)
         e: list[float] = []
-        extra: list[object] = []
+        extra: list[Any] = []
         err2: list[float] = []
         E_t = 0.0
         for spec, sw in zip(self.specs, self.sw):
             kind, li = spec[0], spec[1]
             if kind == _POSTURE:
-                ref, sws = spec[3], spec[4]  # type: ignore[misc]
+                ref, sws = spec[3], spec[4]
                 wraps = self.wraps
-                for k, (rk, qk, s) in enumerate(zip(ref, q, sws)):  # type: ignore[call-overload]
+                for k, (rk, qk, s) in enumerate(zip(ref, q, sws)):
                     d = rk - qk
                     if wraps[k]:
                         d = (d + math.pi) % TWO_PI - math.pi
@@ -263,16 +266,16 @@ class FastTaskProblem:
                 continue
             R = Rs[li]
             if kind == _PIN:
-                x, y, z = spec[3]  # type: ignore[misc]
+                x, y, z = spec[3]
                 p = ps[li]
                 pw = (p[0] + R[0] * x + R[1] * y + R[2] * z,
                       p[1] + R[3] * x + R[4] * y + R[5] * z,
                       p[2] + R[6] * x + R[7] * y + R[8] * z)
-                tx, ty, tz = spec[4]  # type: ignore[misc]
-                r3 = (tx - pw[0], ty - pw[1], tz - pw[2])
+                tx, ty, tz = spec[4]
+                r3: tuple[float, ...] = (tx - pw[0], ty - pw[1], tz - pw[2])
                 extra.append(pw)
             elif kind == _ORIENT:
-                t0, t1, t2, t3, t4, t5, t6, t7, t8 = spec[3]  # type: ignore[misc]
+                t0, t1, t2, t3, t4, t5, t6, t7, t8 = spec[3]
                 q0, q1, q2, q3, q4, q5, q6, q7, q8 = R
                 # log(R_target R^T)
                 r3 = log9((t0 * q0 + t1 * q1 + t2 * q2, t0 * q3 + t1 * q4 + t2 * q5,
@@ -282,29 +285,29 @@ class FastTaskProblem:
                            t6 * q6 + t7 * q7 + t8 * q8))
                 extra.append(r3)
             else:
-                ax, ay, az = spec[3]  # type: ignore[misc]
+                ax, ay, az = spec[3]
                 d = spec[4]
                 b1, b2 = spec[5], spec[6]
                 u = (R[0] * ax + R[1] * ay + R[2] * az, R[3] * ax + R[4] * ay + R[5] * az,
                      R[6] * ax + R[7] * ay + R[8] * az)
-                dx, dy, dz = d  # type: ignore[misc]
+                dx, dy, dz = d
                 wx, wy, wz = u[1] * dz - u[2] * dy, u[2] * dx - u[0] * dz, u[0] * dy - u[1] * dx
                 s = math.sqrt(wx * wx + wy * wy + wz * wz)
                 th = math.atan2(s, u[0] * dx + u[1] * dy + u[2] * dz)
                 if s < 1e-12:
-                    phi = (th * b1[0], th * b1[1], th * b1[2])  # type: ignore[index]
+                    phi = (th * b1[0], th * b1[1], th * b1[2])
                 else:
                     f = th / s
                     phi = (f * wx, f * wy, f * wz)
-                r3 = (b1[0] * phi[0] + b1[1] * phi[1] + b1[2] * phi[2],  # type: ignore[index]
-                      b2[0] * phi[0] + b2[1] * phi[1] + b2[2] * phi[2])  # type: ignore[index]
+                r3 = (b1[0] * phi[0] + b1[1] * phi[1] + b1[2] * phi[2],
+                      b2[0] * phi[0] + b2[1] * phi[1] + b2[2] * phi[2])
                 extra.append(u)
             s2 = 0.0
             for v in r3:
                 s2 += v * v
                 e.append(sw * v)
             err2.append(s2)
-            E_t += spec[2] * s2  # type: ignore[operator]
+            E_t += spec[2] * s2
         E = sum(map(float.__mul__, e, e))
         return FastEval(q, Rs, ps, e, extra, E, E_t, err2)
 
@@ -322,14 +325,14 @@ class FastTaskProblem:
         for spec, sw, ex in zip(self.specs, self.sw, ev.extra):
             kind, li = spec[0], spec[1]
             if kind == _POSTURE:
-                post.append((len(rows), spec[4]))  # type: ignore[arg-type]
+                post.append((len(rows), spec[4]))
                 rows.extend([] for _ in range(len(pl.qcols)))
                 continue
             axes = ang_cache.get(li)
             if axes is None:
                 axes = ang_cache[li] = self._axes(li, q, Rs, ps, balls)
             if kind == _PIN:
-                wx, wy, wz = ex  # type: ignore[misc]
+                wx, wy, wz = ex
                 r0, r1, r2 = [0.0] * nc, [0.0] * nc, [0.0] * nc
                 for c, kd, a, o in axes:
                     if kd == K.K_PRISMATIC:
@@ -343,7 +346,7 @@ class FastTaskProblem:
                 rows += (r0, r1, r2)
                 continue
             if kind == _ORIENT:
-                G = jr_inv9(*ex)  # type: ignore[misc]
+                G = jr_inv9(*ex)
                 g00, g01, g02, g10, g11, g12, g20, g21, g22 = G
                 r0, r1, r2 = [0.0] * nc, [0.0] * nc, [0.0] * nc
                 for c, kd, a, _o in axes:  # the rows sqrt(w) G J_w, one pass over the columns
@@ -354,7 +357,7 @@ class FastTaskProblem:
                         r2[c] = sw * (g20 * a0 + g21 * a1 + g22 * a2)
                 rows += (r0, r1, r2)
                 continue
-            (g00, g01, g02), (g10, g11, g12) = _aim_gain(ex, spec[4], spec[5], spec[6])  # type: ignore[arg-type]
+            (g00, g01, g02), (g10, g11, g12) = _aim_gain(ex, spec[4], spec[5], spec[6])
             r0, r1 = [0.0] * nc, [0.0] * nc
             for c, kd, a, _o in axes:
                 if kd != K.K_PRISMATIC:
@@ -397,7 +400,7 @@ class FastTaskProblem:
                                       R[3] * ax + R[4] * ay + R[5] * az,
                                       R[6] * ax + R[7] * ay + R[8] * az), None))
             elif kind == K.K_BALL:
-                W = balls.get(child)  # type: ignore[assignment]
+                W = balls.get(child)
                 if W is None:
                     W = balls[child] = K.mul9(R, K.right_jacobian9(q[qi], q[qi + 1], q[qi + 2]))
                 o = ps[child]

@@ -122,7 +122,7 @@ class Solver:
     def step(self, tasks: Sequence[object], q: Sequence[float] | F64, damping: float = 1e-3,
              **options: float) -> F64:
         """:func:`ik_step` on this model (the same keyword options)."""
-        return ik_step(self, tasks, q, damping, **options)  # type: ignore[arg-type]
+        return ik_step(self, tasks, q, damping, **options)
 
 
 _SOLVERS: weakref.WeakKeyDictionary[Model, Solver] = weakref.WeakKeyDictionary()
