@@ -10,7 +10,8 @@ a plain-float normal matrix costs twice the numpy product, and ``numpy.linalg.so
 twice the written-out Cholesky. Tests hold it equal to the reference to 1e-12 on
 hypothesis-generated trees and task mixes (tests/core/test_fast_tasks_vs_reference.py).
 
-Only the built-in task types on joint kinds listed in :data:`KINDS` take this path;
+Only the built-in task types on joint kinds listed in :data:`KINDS` (every movable kind,
+the free root included) take this path;
 :func:`supports` says whether a mix does (anything else runs on the reference).
 """
 
@@ -34,7 +35,7 @@ from armik.errors import IKError, UnknownNameError
 
 F64 = NDArray[np.float64]
 
-KINDS = frozenset((K.K_REVOLUTE, K.K_PRISMATIC, K.K_BALL))  # movable kinds with a float case
+KINDS = frozenset((K.K_REVOLUTE, K.K_PRISMATIC, K.K_BALL, K.K_FREE))  # with a float case
 _TYPES = (Pin, Orient, Aim, Posture)
 _CACHE_SIZE = 256  # plans a solver keeps per model
 
@@ -140,14 +141,17 @@ class Plan:
         self.fk = (model._fk_all if len(recs) == len(model._recs) else
                    codegen.compile_fk(recs)).fn
         self.n_links = len(model.links)
-        self.chains: dict[int, list[tuple[int, int, int, int, float, float, float, int]]] = {
-            li: [(r[0], r[2], r[3], r[8], r[9], r[10], r[11], where[r[3]])
+        # per link: (kind, child, qi, axis code, axis, compact column, parent, origin rotation)
+        self.chains: dict[int, list[tuple[int, int, int, int, float, float, float, int, int,
+                                          K.R9 | None]]] = {
+            li: [(r[0], r[2], r[3], r[8], r[9], r[10], r[11], where[r[3]], r[1], r[7])
                  for r in model._anc_movable[li]] for li in lis}
         lo, hi, wr = model._lower_list, model._upper_list, model._wraps_list
         self.colinfo = [(c, qi, lo[qi], hi[qi], wr[qi], 0.5 * (lo[qi] + hi[qi]) - math.pi)
                         for c, qi in enumerate(qcols)]
-        self.balls = [(where[r[3]], r[3]) for r in model._recs
-                      if r[0] == K.K_BALL and r[3] in where]
+        # the rotation vectors (a ball's, a free joint's last three entries) a step shortens
+        self.balls = [r[3] + (3 if r[0] == K.K_FREE else 0) for r in model._recs
+                      if r[0] in (K.K_BALL, K.K_FREE) and r[3] in where]
         stiff = model.stiffness
         self.r_array = 1.0 / np.sqrt(stiff[qcols])
         self.scaled = not model.uniform_stiffness
@@ -382,7 +386,7 @@ class FastTaskProblem:
         """Per movable joint column above link ``li``: (compact column, kind, world axis
         (angular velocity per unit rate, or the slide direction), the joint's world origin)."""
         out: list[tuple[int, int, K.P3, K.P3 | None]] = []
-        for kind, child, qi, axc, ax, ay, az, c in self.plan.chains[li]:
+        for kind, child, qi, axc, ax, ay, az, c, par, O in self.plan.chains[li]:
             R = Rs[child]
             if kind == K.K_REVOLUTE:
                 if axc == 2:
@@ -406,6 +410,19 @@ class FastTaskProblem:
                 o = ps[child]
                 for k in range(3):
                     out.append((c + k, kind, (W[k], W[3 + k], W[6 + k]), o))
+            elif kind == K.K_FREE:
+                # the translation slides along the joint frame's axes (R_parent O); the
+                # rotation vector turns like a ball's, about the child's origin
+                Rj = Rs[par] if O is None else K.mul9(Rs[par], O)
+                for k in range(3):
+                    out.append((c + k, K.K_PRISMATIC, (Rj[k], Rj[3 + k], Rj[6 + k]), None))
+                W = balls.get(child)
+                if W is None:
+                    W = balls[child] = K.mul9(R, K.right_jacobian9(q[qi + 3], q[qi + 4],
+                                                                    q[qi + 5]))
+                o = ps[child]
+                for k in range(3):
+                    out.append((c + 3 + k, K.K_BALL, (W[k], W[3 + k], W[6 + k]), o))
             else:  # supports() keeps other kinds on the reference
                 raise IKError(f"joint kind {kind} has no fast-path case")
         return out
@@ -500,7 +517,7 @@ class FastTaskProblem:
             qn[qi] = v
         if pl.balls:
             lo_l, hi_l = self.model._lower_list, self.model._upper_list
-            for _c, b in pl.balls:
+            for b in pl.balls:
                 x, y, z = qn[b], qn[b + 1], qn[b + 2]
                 t = math.sqrt(x * x + y * y + z * z)
                 if t > math.pi:
