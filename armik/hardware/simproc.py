@@ -16,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 from types import TracebackType
+from typing import IO
 
 from armik.errors import BusError
 
@@ -47,6 +48,8 @@ class SimProcess:
         self.timeout_s = timeout_s
         self.proc: subprocess.Popen[str] | None = None
         self.port = ""
+        self._stderr: IO[bytes] | None = None
+        self._drainer: threading.Thread | None = None
 
     def start(self) -> str:
         """Launch ``python3 -m sim`` for the hardware file (stdin closed, own process group)
@@ -55,15 +58,20 @@ class SimProcess:
         root = sim_root()  # _LAUNCH puts it first on the child's sys.path
         cmd = [sys.executable, "-c", _LAUNCH, str(root), "--hardware",
                str(self.hardware.resolve()), *self.args]
-        self._stderr = tempfile.TemporaryFile(mode="w+")
+        self._stderr = tempfile.TemporaryFile()
         # stdin closed: the sim reads fault commands from its stdin, and would otherwise take
         # the user's keystrokes (the Enter `armik calibrate` waits for). It runs in the user's
         # cwd (any relative path it is given means what the user meant), in its own process
         # group (a Ctrl-C reaches armik, which makes the arm safe and then stops the sim).
-        self.proc = subprocess.Popen(
-            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=self._stderr,
-            text=True, start_new_session=True,
-        )
+        try:
+            self.proc = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=self._stderr,
+                text=True, start_new_session=True,
+            )
+        except OSError as exc:
+            self._close_stderr()
+            raise BusError(f"cannot start the simulated bus ({sys.executable}): "
+                           f"{exc.strerror}") from None
         if self.proc.stdout is None:  # pragma: no cover - PIPE always gives one
             raise BusError("the simulated bus gave no stdout")
         deadline = time.monotonic() + self.timeout_s
@@ -76,17 +84,15 @@ class SimProcess:
             if self.proc.poll() is not None:
                 break
         if not line.startswith("/dev/"):
-            self.stop()
-            self._stderr.seek(0)
-            tail = self._stderr.read().strip().splitlines()
-            err = tail[-1] if tail else ""
+            said = self.stop()
             raise BusError(
                 f"the simulated bus did not start (python3 -m sim {' '.join(cmd[4:])}): "
-                f"{err or line or 'no output'}"
+                f"{said or line or 'no output'}"
             )
         self.port = line
         # keep reading stdout so a chatty sim never blocks on a full pipe
-        threading.Thread(target=self._drain, daemon=True).start()
+        self._drainer = threading.Thread(target=self._drain, daemon=True)
+        self._drainer.start()
         return line
 
     def _drain(self) -> None:
@@ -98,19 +104,43 @@ class SimProcess:
             except (OSError, ValueError):
                 pass
 
-    def stop(self) -> None:
-        """End the sim: SIGTERM, then SIGKILL if it has not exited within 5 s. Safe to call
-        twice or before start."""
-        if self.proc is None:
-            return
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.proc = None
+    def stop(self) -> str:
+        """End the sim: SIGTERM, then SIGKILL if it has not exited within 5 s; its pipe and
+        stderr file are closed. Returns the last line the sim wrote on stderr (empty if none).
+        Safe to call twice or before start."""
+        proc = self.proc
+        if proc is not None:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=5.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            # the child has exited, so its stdout is at EOF: the drain thread ends, and only
+            # then is the pipe closed (never under a thread still reading it)
+            drainer, self._drainer = self._drainer, None
+            if drainer is not None:
+                drainer.join(timeout=5.0)
+            if proc.stdout is not None and not (drainer is not None and drainer.is_alive()):
+                proc.stdout.close()
+            self.proc = None
+        return self._close_stderr()
+
+    def _close_stderr(self) -> str:
+        """Close the sim's stderr file; its last non-empty line (read from the last 4 KiB)."""
+        log, self._stderr = self._stderr, None
+        if log is None:
+            return ""
+        try:
+            end = log.seek(0, 2)
+            log.seek(max(0, end - 4096))
+            tail = log.read().decode("utf-8", "replace").strip().splitlines()
+        except OSError:
+            tail = []
+        finally:
+            log.close()
+        return tail[-1].strip() if tail else ""
 
     def __enter__(self) -> str:
         return self.start()

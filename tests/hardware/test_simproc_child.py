@@ -12,9 +12,15 @@ from pathlib import Path
 import pytest
 
 from armik.cli.hardware import resolve_hardware
+from armik.errors import BusError
 from armik.hardware.simproc import SimProcess
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = [
+    pytest.mark.timeout(90),
+    # a pipe or temporary file left open is a ResourceWarning when it is collected: an error
+    pytest.mark.filterwarnings("error::ResourceWarning"),
+    pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning"),
+]
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -38,6 +44,49 @@ def test_the_child_has_no_stdin_runs_in_the_users_cwd_and_reads_the_named_file(
         assert Path(os.readlink(f"/proc/{pid}/cwd")) == tmp_path
         assert os.getpgid(pid) != os.getpgid(0)  # a Ctrl-C goes to armik, which stops it
     assert sim.proc is None
+
+
+def _open_fds() -> dict[int, str]:
+    fds = {}
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            fds[int(fd)] = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:  # the listing's own fd, already closed
+            pass
+    return fds
+
+
+def test_stop_closes_the_sims_pipe_and_stderr_file(tmp_path):
+    import gc
+
+    hw = tmp_path / "arm.toml"
+    hw.write_text(resolve_hardware("planar3").read_text())
+    before = _open_fds()
+    for _ in range(2):  # a second start after a stop gets new files and closes them too
+        sim = SimProcess(hw)
+        with sim as port:
+            assert port.startswith("/dev/pts/")
+            opened = set(_open_fds()) - set(before)
+            assert len(opened) >= 2, opened  # the stdout pipe and the stderr file at least
+        assert sim.proc is None
+        assert sim.stop() == ""  # stopping twice is harmless; the sim wrote no error line
+        gc.collect()  # an unclosed file would warn here (an error in this module)
+        assert _open_fds() == before
+
+
+def test_a_sim_that_does_not_start_is_its_last_stderr_line_and_leaves_nothing_open(tmp_path):
+    import gc
+
+    hw = tmp_path / "arm.toml"
+    hw.write_text("[bus]\nbaud = 1000000\nservo = 7\n")
+    before = _open_fds()
+    sim = SimProcess(hw)
+    with pytest.raises(BusError, match=r"the simulated bus did not start \(python3 -m sim "
+                                       r"--hardware .*arm\.toml\): sim: error: .*arm\.toml"):
+        sim.start()
+    assert sim.proc is None
+    gc.collect()
+    assert _open_fds() == before
 
 
 def test_calibrate_gets_the_enter_and_a_relative_hardware_path_works_elsewhere(tmp_path):
