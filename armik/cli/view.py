@@ -1,4 +1,8 @@
-"""``armik view [MODEL] [--model-file F]``: pose models on screen with FK and IK."""
+"""``armik view [MODEL] [--model-file F]``: pose models on screen with FK and IK.
+
+Ctrl-C or SIGTERM closes the window at the next frame (a second one stops at once); armik then
+prints ``armik: interrupted`` and exits 130, as every command does on Ctrl-C.
+"""
 
 from __future__ import annotations
 
@@ -69,7 +73,15 @@ def default_extensions(directory: str) -> list[object]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``armik view``: open the interactive viewer on a model; returns the exit status."""
+    """``armik view``: open the interactive viewer on a model; returns the exit status (a
+    signal: KeyboardInterrupt once the window has closed, see :mod:`armik.cli.quit_signals`)."""
+    from armik.cli.quit_signals import quit_on_signals
+
+    with quit_on_signals() as stop:  # before the models load and SDL starts
+        return _run(args, stop)
+
+
+def _run(args: argparse.Namespace, stop: object) -> int:
     import armik
 
     size = parse_size(args.size)
@@ -90,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
 
     return run_viewer(
         models,
-        extensions=default_extensions(args.screenshot_dir),
+        extensions=[stop, *default_extensions(args.screenshot_dir)],
         report=args.report,
         size=size,
         max_frames=args.max_frames,
