@@ -181,6 +181,9 @@ class Renderer:
         self._shadow_frame: _ShadowFrame | None = None
         self._floor_lists: dict[tuple[object, ...], int] = {}
         self._clip_floor = False  # the floor's clip plane is on (this frame, from above)
+        self._bg_key: tuple[object, ...] | None = None  # what the saved background shows
+        self._floor_drawn: tuple[float, tuple[float, float], float] | None = None
+        self.background_draws = 0  # times begin_frame drew the floor (not copied it)
 
     # ------------------------------------------------------------------ setup
     def _mesh_list(self, name: str) -> int:
@@ -236,9 +239,20 @@ class Renderer:
         if self._programs is not None:
             self._programs.lit.use()
 
-    def begin_frame(self, camera: Camera, size: tuple[int, int]) -> None:
+    def begin_frame(
+        self,
+        camera: Camera,
+        size: tuple[int, int],
+        floor: tuple[float, tuple[float, float], float] | None = None,
+    ) -> None:
         """Start a frame: bind the multisampled scene target, clear it to the background,
         set projection and view and make the lit program current.
+
+        ``floor`` = (z, centre, half_extent) [m] draws the floor and grid of
+        :meth:`draw_floor` as part of the background (its shadow still comes from
+        :meth:`draw_floor`). While camera, size and floor stay the same, that background is
+        copied from the last frame's instead of being cleared and drawn again (on llvmpipe
+        ~0.4 ms instead of ~10 ms at 960x540: a pin drag does not move the camera).
 
         Until :meth:`end_scene` everything drawn goes into the scene target; anything drawn
         with ``gl_Vertex`` / ``gl_Normal`` / ``gl_Color`` (display lists, vertex arrays) is lit
@@ -257,7 +271,17 @@ class Renderer:
         GL.glClearStencil(0)
         GL.glClearDepth(1.0)
         GL.glDepthMask(GL.GL_TRUE)
-        GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT)
+        key = None
+        if floor is not None and self.target.samples:
+            z, c, half = floor
+            key = (camera, (w, h), float(z), (float(c[0]), float(c[1])), float(half))
+        cached = key is not None and key == self._bg_key
+        if cached:
+            # depth and stencil share one buffer: clearing both is llvmpipe's fast path
+            GL.glClear(GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT)
+            self.target.restore_background()
+        else:
+            GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT)
         GL.glMatrixMode(GL.GL_PROJECTION)
         GL.glLoadMatrixd(_gl_matrix(camera.projection_matrix(w / max(1, h))))
         GL.glMatrixMode(GL.GL_MODELVIEW)
@@ -273,6 +297,16 @@ class Renderer:
         GL.glDisable(GL.GL_LINE_SMOOTH)  # multisampling smooths lines (and LINE_SMOOTH
         # would blend their edges twice)
         GL.glMaterialfv(GL.GL_FRONT_AND_BACK, GL.GL_EMISSION, (0.0, 0.0, 0.0, 1.0))
+        self._floor_drawn = None
+        if floor is not None:
+            z, c, half = floor
+            fkey = (float(z), (float(c[0]), float(c[1])), float(half))
+            if not cached:
+                self.background_draws += 1
+                self._draw_floor_list(*fkey, below=float(camera.eye[2]) < fkey[0])
+                saved = key is not None and self.target.save_background()
+                self._bg_key = key if saved else None
+            self._floor_drawn = fkey
         up = view[:3, :3] @ np.array([0.0, 0.0, 1.0])
         programs.lit.use()
         programs.lit.set_float("u_up", *(float(v) for v in up))
@@ -432,14 +466,13 @@ class Renderer:
         floor is a faint veil that writes no depth, so the model stays visible."""
         c = (float(centre[0]), float(centre[1]))
         below = float(self.camera.eye[2]) < z
+        if self._floor_drawn != (float(z), c, float(half_extent)):  # not by begin_frame
+            self._draw_floor_list(float(z), c, float(half_extent), below)
+        self._floor_drawn = None
         GL.glUseProgram(0)
         GL.glDisable(GL.GL_CULL_FACE)
-        # The floor is the first thing drawn and writes no depth (half the window's samples
-        # less to write); from above, a clip plane at its height cuts away what would be
-        # under it instead, for everything drawn after it in this frame.
         GL.glDisable(GL.GL_DEPTH_TEST)
         GL.glDepthMask(GL.GL_FALSE)
-        GL.glCallList(self._floor_list(z, c, float(half_extent), below))
         frame = self._shadow_frame
         if shadow and not below and frame is not None:
             self._receive_shadow(z, frame)
@@ -452,6 +485,21 @@ class Renderer:
             GL.glEnable(GL.GL_CLIP_PLANE0)
             self._clip_floor = True
         self._use_lit()
+
+    def _draw_floor_list(
+        self, z: float, centre: tuple[float, float], half_extent: float, below: bool
+    ) -> None:
+        """The floor and grid (no shadow). The floor is the first thing drawn and writes no
+        depth (half the window's samples less to write); from above, a clip plane at its
+        height (set by :meth:`draw_floor`) cuts away what would be under it instead."""
+        GL.glUseProgram(0)
+        GL.glDisable(GL.GL_CULL_FACE)
+        GL.glDisable(GL.GL_DEPTH_TEST)
+        GL.glDepthMask(GL.GL_FALSE)
+        GL.glCallList(self._floor_list(z, centre, half_extent, below))
+        GL.glDepthMask(GL.GL_TRUE)
+        GL.glEnable(GL.GL_DEPTH_TEST)
+        GL.glEnable(GL.GL_CULL_FACE)
 
     def _receive_shadow(self, z: float, frame: _ShadowFrame) -> None:
         """Darken the floor under the shadow's footprint (a quad, so only those pixels are

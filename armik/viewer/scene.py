@@ -178,7 +178,8 @@ def draw_scene(
     shadow = options.shadow and options.grid
     if shadow:
         renderer.shadow_pass(model.links, poses, floor.z, centre, floor.half_extent)
-    renderer.begin_frame(camera, size)
+    background = (floor.z, floor.centre, floor.half_extent) if options.grid else None
+    renderer.begin_frame(camera, size, background)
     if options.grid:
         renderer.draw_floor(floor.z, centre, floor.half_extent, shadow=shadow)
     if options.show_model:

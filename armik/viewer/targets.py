@@ -29,6 +29,9 @@ class SceneTarget:
         self._rbs: list[int] = []
         self._failed = False
         self.bound = False
+        self._bg_fbo = 0  # a copy of the colour samples: background and floor
+        self._bg_rb = 0
+        self._bg_size = (0, 0)
 
     def _release(self) -> None:
         if self._fbo:
@@ -85,6 +88,53 @@ class SceneTarget:
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
         w, h = self.size
         GL.glViewport(0, 0, w, h)
+
+    def save_background(self) -> bool:
+        """Copy the target's colour samples (what is drawn so far: background and floor) into
+        a second multisampled buffer, for :meth:`restore_background` in later frames (a
+        sample-for-sample copy: ~0.4 ms at 960x540 on llvmpipe, where clearing and drawing the
+        floor again cost ~10 ms). False if there is no multisampled target."""
+        if not self._fbo:
+            return False
+        w, h = self.size
+        if self._bg_fbo == 0 or self._bg_size != self.size:
+            self._release_background()
+            fbo = int(GL.glGenFramebuffers(1))
+            rb = int(GL.glGenRenderbuffers(1))
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, fbo)
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, rb)
+            GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, self.samples, GL.GL_RGBA8,
+                                                max(1, w), max(1, h))
+            GL.glFramebufferRenderbuffer(
+                GL.GL_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_RENDERBUFFER, rb
+            )
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, 0)
+            ok = GL.glCheckFramebufferStatus(GL.GL_FRAMEBUFFER) == GL.GL_FRAMEBUFFER_COMPLETE
+            self._bg_fbo, self._bg_rb, self._bg_size = fbo, rb, self.size
+            if not ok:
+                self._release_background()
+                GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
+                return False
+        self._blit(self._fbo, self._bg_fbo)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
+        return True
+
+    def restore_background(self) -> None:
+        """Overwrite the target's colour samples with the last :meth:`save_background`."""
+        self._blit(self._bg_fbo, self._fbo)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
+
+    def _blit(self, src: int, dst: int) -> None:
+        w, h = self.size
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, src)
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, dst)
+        GL.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
+
+    def _release_background(self) -> None:
+        if self._bg_fbo:
+            GL.glDeleteFramebuffers(1, [self._bg_fbo])
+            GL.glDeleteRenderbuffers(1, [self._bg_rb])
+        self._bg_fbo, self._bg_rb, self._bg_size = 0, 0, (0, 0)
 
     def resolve(self) -> None:
         """Average the samples into the window's back buffer; later drawing goes there."""
