@@ -15,8 +15,11 @@ while dragging, IK step < 10% of the frame.
 
 A second table splits the renderer's own work (issue 14's shader pipeline) per stage, drawn
 offscreen with ``glFinish`` after each stage so each figure is that stage's CPU time (all
-threads, llvmpipe's included): shadow pass, clear of the 4x multisampled target, floor (grid,
-shadow), model (primitives or skin), resolve of the samples, read-back.
+threads, llvmpipe's included): shadow pass, background (clear of the 4x multisampled target
+with the floor and grid, or from the second frame of a still camera their copy), floor (the
+shadow on it), model (primitives or skin), resolve of the samples, read-back.
+A third table is the idle cost: the real loop (``ViewerApp.run``) with the window open and
+nothing changing, CPU % of one core over ``--idle`` seconds (target < 5 %).
 Prints medians and p95 over the frames of one run; ``pick`` also times one hover ray cast per
 frame (what moving the mouse without dragging costs); ``other`` is the rest of the frame (event
 handling, extensions, and on a loaded machine the time the process was not scheduled).
@@ -129,6 +132,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frames", type=int, default=240)
     parser.add_argument("--size", default="960x540")
+    parser.add_argument("--idle", type=float, default=10.0, metavar="S",
+                        help="seconds of idle window per model for the idle CPU table (0: skip)")
+    parser.add_argument("--only-idle", action="store_true", help="only the idle CPU table")
     args = parser.parse_args()
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's armik
@@ -138,6 +144,9 @@ def main() -> int:
 
     w, h = (int(v) for v in args.size.split("x"))
     names = list(armik.builtin_names())
+    if args.only_idle:
+        idle_cpu(names, (w, h), args.idle)
+        return 0
     plan = [("planar10", 1), ("humanoid", 4)] + [(n, 1) for n in names if n != "planar10"]
     print(f"viewer frame time at {w}x{h}, offscreen (SDL offscreen + EGL), {args.frames} "
           f"frames each, one pin dragged per frame; times in ms (median / p95)")
@@ -172,10 +181,12 @@ def main() -> int:
           f"load average now {load_average():.1f} on {os.cpu_count()} cores")
     render_split(names, (w, h), max(20, args.frames // 4))
     print(f"load average now {load_average():.1f} on {os.cpu_count()} cores")
+    if args.idle > 0:
+        idle_cpu(names, (w, h), args.idle)
     return 0
 
 
-SPLIT = ("shadow", "clear", "floor", "model", "resolve", "read")
+SPLIT = ("shadow", "backgr", "floor", "model", "resolve", "read")
 
 
 def render_split(names, size, frames: int) -> None:
@@ -211,7 +222,7 @@ def render_split(names, size, frames: int) -> None:
                 R.shadow_pass(model.links, poses, floor.z, centre, floor.half_extent)
                 GL.glFinish()
                 marks.append(time.process_time())
-                R.begin_frame(cam, size)
+                R.begin_frame(cam, size, (floor.z, floor.centre, floor.half_extent))
                 GL.glFinish()
                 marks.append(time.process_time())
                 R.draw_floor(floor.z, centre, floor.half_extent, shadow=True)
@@ -237,6 +248,57 @@ def render_split(names, size, frames: int) -> None:
             total = sum(med.values())
             print(f"{label:14} " + " ".join(f"{med[k]:7.2f}" for k in SPLIT)
                   + f" {total:7.2f} {1000.0 / total:7.0f}")
+
+
+TARGET_IDLE_CPU = 5.0  # [% of a core]
+
+
+def idle_cpu(names, size, seconds: float) -> None:
+    """CPU used by the real window loop (``ViewerApp.run``, the loop ``armik view`` runs)
+    while nothing changes: each model is shown for ``seconds`` [s] of wall time, the first
+    second (the default view settling) not counted; QUIT is posted from a timer thread.
+    Process CPU time (all threads, llvmpipe's included) from ``resource.getrusage``."""
+    import resource
+    import tempfile
+    import threading
+
+    import pygame
+
+    from armik.cli.view import default_extensions
+    from armik.viewer.app import ViewerApp
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    print(f"\nidle: the window open and nothing changing, {seconds:.0f} s each, CPU % of one "
+          f"core (target < {TARGET_IDLE_CPU:.0f} %)")
+    print(f"{'model':10} {'CPU %':>6} {'frames drawn':>12} {'loops':>6}  target")
+    shots = tempfile.mkdtemp(prefix="armik_bench_idle_")
+    for name in ("humanoid", "hand", "desk_arm", "planar10"):
+        if name not in names:
+            continue
+        app = ViewerApp(names, size=size, extensions=default_extensions(shots),
+                        initial_model=names.index(name))
+        marks: dict[str, tuple[float, float, int, int]] = {}
+
+        def mark(key: str, app=app, marks=marks) -> None:
+            marks[key] = (time.perf_counter(), cpu(), app.frames_drawn, app.frames)
+            if key == "end":
+                pygame.event.post(pygame.event.Event(pygame.QUIT))
+
+        with app:
+            timers = [threading.Timer(1.0, mark, ("start",)),
+                      threading.Timer(1.0 + seconds, mark, ("end",))]
+            for t in timers:
+                t.start()
+            app.run()
+            for t in timers:
+                t.join()
+        (w0, c0, d0, f0), (w1, c1, d1, f1) = marks["start"], marks["end"]
+        share = 100.0 * (c1 - c0) / (w1 - w0)
+        print(f"{name:10} {share:6.1f} {d1 - d0:12d} {f1 - f0:6d}  "
+              f"{'ok' if share < TARGET_IDLE_CPU else 'MISSED'}")
 
 
 class _Session:

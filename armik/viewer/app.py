@@ -46,6 +46,13 @@ MESSAGE_LINES = 3
 BOTTOM_WINDOWS = ("##armik-timeline",)
 #: How long a message from the arm link stays [s].
 LINK_MESSAGE_S = 8.0
+#: Frames still drawn after the last change (imgui settles hover and layout in a frame or two).
+SETTLE_FRAMES = 3
+#: A joint moved by less than this [rad or m] since the last frame drawn is not redrawn
+#: (1e-5 rad moves a point 1 m out by 10 um, a hundredth of a pixel at 1 m from the camera).
+Q_EPS = 1e-5
+#: Longest wait for an event while idle [s] (what fades with time is checked this often).
+IDLE_WAIT_S = 0.05
 #: Average glyph width [px] of the UI font, for layout before imgui has measured anything.
 GLYPH_W = 6.5
 LINE_H = 17.0
@@ -124,6 +131,13 @@ class ViewerApp:
         self._auto_frames = 0  # frames left in which the default view follows the layout
         self._framed: tuple[Any, tuple[Camera, np.ndarray]] | None = None  # (model, framing)
         self.ctx = ViewerContext(session=self.session, camera=Camera(), link=link)
+        self.frames_drawn = 0  # frames drawn (``frames`` counts every frame, drawn or idle)
+        self.drawn = False  # the last frame() drew (False: nothing had changed)
+        self._drawn_state: tuple[Any, ...] | None = None  # what the last frame drawn showed
+        self._drawn_q: np.ndarray | None = None
+        self._settle = 0
+        self._pending: list[Any] = []  # events taken by run()'s idle wait
+        self._last_drawn_frame = -1
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> ViewerApp:
@@ -328,7 +342,8 @@ class ViewerApp:
         self.ctx.time = t_start - self._t0
         self.ctx.frame_size = self.size
         times = self.times = FrameTimes()
-        for event in pygame.event.get():
+        events, self._pending = self._pending + pygame.event.get(), []
+        for event in events:
             self.handle_event(event)
             if not self.running:
                 return False
@@ -343,6 +358,10 @@ class ViewerApp:
         self._exchange_with_link()
         for ext in self.extensions:
             ext.update(dt, self.ctx)
+        self.frames += 1
+        self.drawn = self._needs_draw(bool(events))
+        if not self.drawn:
+            return self.running and not self.ctx.quit_requested
 
         t = self.clock()
         opts = SceneOptions(
@@ -382,11 +401,56 @@ class ViewerApp:
         pygame.display.flip()
         times.render += self.clock() - t
         times.total = self.clock() - t_start
-        self.fps = 1.0 / dt if self.fps == 0.0 and dt > 0 else self.fps
-        if dt > 0:
-            self.fps = 0.9 * self.fps + 0.1 / dt
-        self.frames += 1
+        if self._last_drawn_frame == self.frames - 1:  # the rate of frames drawn in a row
+            self.fps = 1.0 / dt if self.fps == 0.0 and dt > 0 else self.fps
+            if dt > 0:
+                self.fps = 0.9 * self.fps + 0.1 / dt
+        self._last_drawn_frame = self.frames
+        self.frames_drawn += 1
         return self.running and not self.ctx.quit_requested
+
+    def _view_state(self) -> tuple[Any, ...]:
+        """Everything a frame shows besides the pose (compared with ``==``; the pose is
+        compared with a tolerance, see :data:`Q_EPS`)."""
+        s = self.session
+        top, bottom = self.hud_text(with_fps=False)
+        shown = tuple((m.text, round(m.alpha, 2)) for m in self.message_lines(_estimate_width))
+        ghost = None if self.ctx.ghost_q is None else self.ctx.ghost_q.tobytes()
+        return (
+            s.model.name, s.mode, repr(s.pins), s.selected_link, s.selected_pin,
+            repr(s.selected_entry()), repr(s.drag), self.camera, self.size, self.hover_link,
+            self.show_help, self.show_axes, self.ctx.show_model, ghost, tuple(top),
+            tuple(bottom), shown,
+        )
+
+    def _needs_draw(self, had_events: bool) -> bool:
+        """Whether this frame is drawn: after input, a change of what is shown (pose, pins,
+        camera, HUD, messages fading), while an extension records frames, with a link to an
+        arm, a screenshot due or ``keep_pixels``; and for :data:`SETTLE_FRAMES` after a
+        change. Otherwise the window keeps its last frame and the loop idles."""
+        q = self.session.q
+        moved = (
+            self._drawn_q is None
+            or q.shape != self._drawn_q.shape
+            or bool(np.max(np.abs(q - self._drawn_q), initial=0.0) > Q_EPS)
+        )
+        state = self._view_state()
+        changed = had_events or moved or state != self._drawn_state
+        if changed:
+            self._settle = SETTLE_FRAMES
+        elif self._settle > 0:
+            self._settle -= 1
+        else:
+            always = (
+                self.keep_pixels or self._screenshot_requested or self.ctx.capture_frames
+                or self.link is not None or self._auto_frames > 0
+                or (self.ui is not None and self.ui.is_open and self.ui.wants_text())
+            )
+            if not always:
+                return False
+        self._drawn_state = state
+        self._drawn_q = q.copy()
+        return True
 
     def _after_read(self) -> None:
         from armik.viewer.capture import save_png, screenshot_path
@@ -428,14 +492,14 @@ class ViewerApp:
                 self._last_sent = q.copy()
         self.ctx.ghost_q = present
 
-    def hud_text(self) -> tuple[list[str], list[str]]:
+    def hud_text(self, *, with_fps: bool = True) -> tuple[list[str], list[str]]:
         """(top-left HUD lines, bottom-left lines: recent messages and the key hint).
 
         With the imgui panel, an extension's HUD lines after its first go to the panel's
         "status" section (:attr:`status_lines`) so the HUD stays a compact block."""
         from armik.viewer.hud import hud_lines
 
-        lines = hud_lines(self.session, self.fps if self.frames else None)
+        lines = hud_lines(self.session, self.fps if self.frames_drawn and with_fps else None)
         details: list[str] = []
         compact = self.ui is not None and self.ui.is_open
         for ext in self.extensions:
@@ -559,11 +623,19 @@ class ViewerApp:
         """Loop until quit (or ``max_frames``). ``max_fps``: sleep out the rest of each frame
         so the loop leaves the CPU (and the GIL) to others, e.g. a servo stream and its bus.
         Returns the exit status (0)."""
+        import pygame
+
         budget = 1.0 / max_fps if max_fps else 0.0
         next_t = self.clock()
         while self.frame():
             if max_frames is not None and self.frames >= max_frames:
                 break
+            if not self.drawn:  # nothing changed: sleep until an event (or what fades) is due
+                event = pygame.event.wait(int(1000 * IDLE_WAIT_S))
+                if event.type != pygame.NOEVENT:
+                    self._pending.append(event)
+                next_t = self.clock()
+                continue
             if budget:
                 next_t = max(next_t + budget, self.clock() - budget)  # late: no catching up
                 time.sleep(max(0.0, next_t - self.clock()))
