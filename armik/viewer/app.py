@@ -347,6 +347,7 @@ class ViewerApp:
             self.handle_event(event)
             if not self.running:
                 return False
+        self._keep_above_floor()
         t = self.clock()
         self._update_hover()
         times.pick += self.clock() - t
@@ -408,6 +409,14 @@ class ViewerApp:
         self._last_drawn_frame = self.frames
         self.frames_drawn += 1
         return self.running and not self.ctx.quit_requested
+
+    def _keep_above_floor(self) -> None:
+        """The eye stays above the floor (by 1 % of the model's size, at least 5 mm): an
+        orbit, pan or zoom that would take it under is stopped at the floor."""
+        cam = self.camera
+        kept = cam.above(self.floor.z, max(0.005, 0.01 * self.floor.size))
+        if kept is not cam:
+            self.camera = kept
 
     def _view_state(self) -> tuple[Any, ...]:
         """Everything a frame shows besides the pose (compared with ``==``; the pose is

@@ -5,7 +5,9 @@ The camera scheme of the viewer (documented in the help overlay, see ``armik.vie
 * right-drag orbits about the target (yaw about world +z, pitch up/down),
 * middle-drag or Shift+right-drag pans the target in the view plane,
 * the wheel zooms (changes the distance to the target),
-* F frames the model, Home resets the view.
+* F frames the model, Home resets the view,
+* the viewer keeps the eye above the floor (:meth:`Camera.above`): orbiting stops at the
+  floor instead of going under it.
 
 The world is z-up (URDF convention). :class:`Camera` is a frozen dataclass: every operation
 returns a new camera, so the app replaces its camera and tests compare values.
@@ -170,6 +172,21 @@ class Camera:
         """Wheel zoom: each step moves 15% closer (positive) or farther (negative)."""
         d = self.distance * (0.85**steps)
         return replace(self, distance=min(_MAX_DISTANCE, max(_MIN_DISTANCE, d)))
+
+    def above(self, z: float, margin: float) -> Camera:
+        """This camera with its eye at least ``margin`` [m] above height ``z`` [m] (the
+        floor): the pitch is raised just enough, keeping target, distance and yaw; if even the
+        steepest pitch is too low (the target panned far under the floor), the target is
+        lifted too. Returns ``self`` when the eye is already high enough."""
+        z_min = float(z) + float(margin)
+        if float(self.eye[2]) >= z_min - 1e-12:
+            return self
+        top = math.sin(_PITCH_LIMIT)
+        need = (z_min - self.target[2]) / self.distance
+        if need <= top:
+            return replace(self, pitch=max(self.pitch, math.asin(need)))
+        tx, ty, _ = self.target
+        return replace(self, pitch=_PITCH_LIMIT, target=(tx, ty, z_min - self.distance * top))
 
     def frame(
         self,

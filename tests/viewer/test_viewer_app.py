@@ -386,3 +386,21 @@ def test_the_timeline_is_measured_for_the_layout_and_blocks_3d_clicks(monkeypatc
         m = a.session.model
         r = screen_boxes(a.camera, primitive_boxes(m, m.rest_pose()), a.size)
         assert r[:, 3].max() < top and r[:, 2].max() < w - a.panel_width()
+
+
+def test_orbiting_down_stops_above_the_floor(app):
+    """A long right-drag upwards (orbit under the model) leaves the eye just above the floor
+    and the model still in sight."""
+    z = app.floor.z
+    x, y = 480, 300
+    mouse("down", (x, y), button=3)
+    frames(app)
+    for i in range(1, 30):
+        pygame.event.post(pygame.event.Event(pygame.MOUSEMOTION, pos=(x, y - 20 * i),
+                                             rel=(0, -20), buttons=(0, 0, 1)))
+        frames(app)
+        assert app.camera.eye[2] >= z - 1e-9
+    mouse("up", (x, y - 580), button=3)
+    frames(app)
+    assert app.camera.eye[2] == pytest.approx(z + max(0.005, 0.01 * app.floor.size), abs=1e-6)
+    assert app.camera.pitch < 0.2  # it did orbit down, to the floor

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -117,3 +118,35 @@ def test_zoom_moves_closer_and_back():
     assert cam.zoom(1).distance == 2.0 * 0.85
     assert cam.zoom(-1).distance > 2.0
     assert math.isclose(cam.zoom(3).zoom(-3).distance, 2.0)
+
+
+@given(
+    yaw=st.floats(-3.1, 3.1),
+    pitch=st.floats(-1.5, 1.5),
+    distance=st.floats(0.05, 50.0),
+    tz=st.floats(-5.0, 5.0),
+    floor=st.floats(-1.0, 1.0),
+    margin=st.floats(0.0, 0.1),
+)
+def test_above_keeps_the_eye_over_the_floor(yaw, pitch, distance, tz, floor, margin):
+    cam = Camera(target=(0.2, -0.1, tz), distance=distance, yaw=yaw, pitch=pitch)
+    kept = cam.above(floor, margin)
+    assert kept.eye[2] >= floor + margin - 1e-9
+    assert abs(kept.pitch) <= math.radians(89.0) + 1e-12
+    assert kept.distance == cam.distance and kept.yaw == cam.yaw
+    if cam.eye[2] >= floor + margin:
+        assert kept is cam  # nothing to do: the very same camera
+    elif tz + distance * math.sin(math.radians(89.0)) >= floor + margin:
+        assert kept.target == cam.target  # only the pitch rose, and only as far as needed
+        assert kept.pitch >= cam.pitch
+        assert kept.eye[2] == pytest.approx(floor + margin, abs=1e-9)
+    else:
+        assert kept.target[2] > cam.target[2]  # the target panned too far down is lifted
+
+
+def test_orbit_down_stops_at_the_floor():
+    cam = Camera(target=(0.0, 0.0, 0.3), distance=2.0, pitch=0.3)
+    for _ in range(40):  # drag the mouse down a long way
+        cam = cam.orbit(0.0, -0.05).above(0.0, 0.01)
+    assert cam.eye[2] == pytest.approx(0.01, abs=1e-9)
+    assert math.degrees(cam.pitch) == pytest.approx(math.degrees(math.asin(-0.29 / 2.0)))
