@@ -74,7 +74,7 @@ class Action(Enum):
     LOAD_CLIP = "load clip"
     TOGGLE_RECORDING = "start / stop recording the window to a video"
     # skinning
-    CYCLE_SKIN = "cycle skeleton / skin / both"
+    CYCLE_SKIN = "cycle skin / skin + skeleton (x-ray) / skeleton"
     # hardware (armik mirror)
     TOGGLE_TORQUE = "torque on / off"
     EMERGENCY_STOP = "emergency stop (torque off)"

@@ -1,7 +1,14 @@
 """The skin in the viewer: a :class:`~armik.viewer.extension.ViewerExtension`.
 
-``V`` cycles what is drawn: the skin, skin and skeleton (skin translucent over the primitives),
-the skeleton alone. The skin is deformed on the CPU (``armik.skin.blend``) only when the pose
+``V`` cycles what is drawn, three looks that read apart at a glance:
+
+* skin: the opaque skin alone;
+* skin + skeleton (x-ray): the skin as a translucent shell over a stick skeleton (a bone line
+  from each joint to the next, a ball at each joint) drawn through it, on top. The primitives
+  are not drawn: the skin is built around them, so their surfaces and the skin's coincide and
+  would z-fight; lines and balls on top of a depth-less shell cannot;
+* skeleton: the model's primitives, no skin, with the same stick skeleton on top.
+ The skin is deformed on the CPU (``armik.skin.blend``) only when the pose
 changed, and drawn with GL vertex arrays (one ``glDrawElements``). Models without a given skin
 get a generated one (``armik.skin.builtin``) the first time they are shown.
 
@@ -31,9 +38,12 @@ from armik.viewer.hud import TextOverlay
 from armik.viewer.input import Action
 from armik.viewer.panel import PANEL_WINDOW
 from armik.viewer.render import Renderer
+from armik.viewer.scene import bone_segments
 
 SKIN_COLOR = (0.87, 0.70, 0.58, 1.0)
-SKIN_ALPHA_OVER_SKELETON = 0.42
+SKIN_ALPHA_OVER_SKELETON = 0.3
+STICK = (0.97, 0.97, 1.0)  # the x-ray skeleton's bones
+JOINT_BALL = (1.0, 0.78, 0.30)  # and its joints
 BUILTIN_SKINS = ("hand", "humanoid")
 
 
@@ -94,8 +104,7 @@ class SkinMesh:
         """Draw the current deformed mesh (lighting as set by the viewer's renderer) in one
         ``color``, or with the per-vertex colours when ``color`` is None (and there are some)."""
         translucent = alpha < 1.0 or (color is not None and color[3] < 1.0)
-        GL.glEnable(GL.GL_LIGHTING)
-        GL.glEnable(GL.GL_CULL_FACE)
+        GL.glEnable(GL.GL_CULL_FACE)  # the renderer's lit program shades it (no GL_LIGHTING)
         if translucent:
             GL.glDepthMask(GL.GL_FALSE)
         GL.glPushClientAttrib(GL.GL_CLIENT_VERTEX_ARRAY_BIT)
@@ -216,7 +225,7 @@ class SkinExtension(BaseExtension):
 
     def _sync(self, ctx: ViewerContext) -> None:
         has_skin = self.mesh_for(ctx.session.model) is not None
-        ctx.show_model = not has_skin or self.display is not SkinDisplay.SKIN
+        ctx.show_model = not has_skin or self.display is SkinDisplay.SKELETON
 
     def update(self, dt: float, ctx: ViewerContext) -> None:
         """Follow the session's model and pose (``dt`` [s] unused)."""
@@ -224,13 +233,27 @@ class SkinExtension(BaseExtension):
 
     def draw_scene(self, ctx: ViewerContext) -> None:
         """Draw the deformed skin at the current pose (unless only the skeleton is shown)."""
-        if self.display is SkinDisplay.SKELETON:
-            return
         mesh = self._current(ctx)
         if mesh is None:
             return
-        alpha = SKIN_ALPHA_OVER_SKELETON if self.display is SkinDisplay.BOTH else 1.0
-        mesh.draw(self.color, alpha)
+        if self.display is SkinDisplay.SKIN:
+            mesh.draw(self.color, 1.0)
+            return
+        if self.display is SkinDisplay.BOTH:
+            mesh.draw(self.color, SKIN_ALPHA_OVER_SKELETON)
+        self._draw_sticks(ctx)
+
+    def _draw_sticks(self, ctx: ViewerContext) -> None:
+        """The stick skeleton on top of everything: a bone from each joint's parent link
+        origin to its child's, a ball at each joint."""
+        renderer = ctx.renderer
+        if renderer is None:
+            return
+        model = ctx.session.model
+        poses = ctx.session.poses()
+        renderer.draw_lines(bone_segments(model, poses), STICK, 3.0, on_top=True)
+        joints = np.array([poses[j.child][:3, 3] for j in model.joints]).reshape(-1, 3)
+        renderer.draw_markers(joints, JOINT_BALL, radius_px=4.0, on_top=True)
 
     def draw_ui(self, ctx: ViewerContext) -> None:
         """A "skin" section appended to the viewer's side panel (the imgui window "armik"):
@@ -269,7 +292,7 @@ class SkinExtension(BaseExtension):
 
     def help_lines(self) -> list[tuple[str, str]]:
         """The V key's row for the help overlay."""
-        return [("V", "cycle skin / skin + skeleton / skeleton")]
+        return [("V", "cycle skin / skin + skeleton (x-ray) / skeleton")]
 
     def on_model_changed(self, ctx: ViewerContext) -> None:
         """Switch to the new model's skin."""

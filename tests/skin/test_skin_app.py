@@ -43,7 +43,7 @@ def test_v_cycles_the_display_in_the_running_viewer(app):
         _press(pygame.K_v)
         a.frame(DT)
         seen.append((ext.display, a.ctx.show_model))
-    assert seen == [(SkinDisplay.BOTH, True), (SkinDisplay.SKELETON, True),
+    assert seen == [(SkinDisplay.BOTH, False), (SkinDisplay.SKELETON, True),
                     (SkinDisplay.SKIN, False)]
     assert any("skin" in m for m in a.ctx.active_messages())
 

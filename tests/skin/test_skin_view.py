@@ -71,10 +71,10 @@ def test_extension_satisfies_the_protocol_and_cycles_with_v(hand):
     for _ in range(3):
         assert ext.on_action(Action.CYCLE_SKIN, ctx) is True
         seen.append((ext.display, ctx.show_model))
-    assert seen == [(SkinDisplay.BOTH, True), (SkinDisplay.SKELETON, True),
+    assert seen == [(SkinDisplay.BOTH, False), (SkinDisplay.SKELETON, True),
                     (SkinDisplay.SKIN, False)]
     assert ext.on_action(Action.TOGGLE_MODE, ctx) is False
-    assert ext.help_lines() == [("V", "cycle skin / skin + skeleton / skeleton")]
+    assert ext.help_lines() == [("V", "cycle skin / skin + skeleton (x-ray) / skeleton")]
     assert ext.hud_lines(ctx)[0].startswith("skin: skin, linear, ")
 
 
@@ -202,3 +202,37 @@ def test_skin_extension_with_a_user_mesh_for_a_model(tmp_path):
     assert ext.mesh_for(armik.load_model("planar3")) is None
     with pytest.raises(ConfigError, match=r"nope\.obj: cannot read mesh"):
         skin_extension(arm, str(tmp_path / "nope.obj"))
+
+
+@pytest.mark.parametrize("name", ["hand", "humanoid"])
+def test_the_three_v_modes_look_clearly_different(offscreen, name):
+    """V's three looks differ over a large part of the figure, not in a few pixels: the
+    opaque skin; the x-ray (a translucent shell, no primitives under it to z-fight with, and
+    a stick skeleton on top); the primitives with the sticks (no skin)."""
+    import armik
+
+    model = armik.load_model(name)
+    q = model.rest_pose()
+    images = {}
+    for display in SkinDisplay:
+        ext = SkinExtension(display=display)
+        ctx = _ctx(model, q)
+        ctx.renderer = offscreen.renderer
+        images[display] = _frame(offscreen, ext, ctx).astype(int)
+        assert ctx.show_model is (display is SkinDisplay.SKELETON)
+    bg = images[SkinDisplay.SKIN][0, 0]
+    figure = np.zeros(images[SkinDisplay.SKIN].shape[:2], dtype=bool)
+    for img in images.values():
+        figure |= np.abs(img - bg).max(axis=2) > 12
+    area = int(figure.sum())
+    assert area > 2000
+    modes = list(SkinDisplay)
+    for i, a in enumerate(modes):
+        for b in modes[i + 1:]:
+            changed = np.abs(images[a] - images[b]).max(axis=2) > 40
+            assert changed.sum() > 0.15 * area, (a, b, int(changed.sum()), area)
+    # the stick skeleton (near-white bones) shows in the x-ray and the skeleton, never on
+    # the opaque skin
+    white = {d: int((img.min(axis=2) > 225).sum()) for d, img in images.items()}
+    assert white[SkinDisplay.SKIN] == 0
+    assert white[SkinDisplay.BOTH] > 100 and white[SkinDisplay.SKELETON] > 100
