@@ -81,6 +81,12 @@ MP4. The camera frames the whole motion; --orbit turns it slowly about the verti
     p.add_argument("--orbit", action="store_true", help="orbit the camera slowly")
     p.add_argument("--model", metavar="FILE", help="the model file (.toml/.urdf) the clip was "
                    "made for, when it is not a built-in model")
+    p.add_argument("--skin", metavar="MESH.obj", help="draw this skin mesh (OBJ) instead of the "
+                   "model's own (its [skin], or the built-in hand / humanoid skin)")
+    p.add_argument("--weights", metavar="W.json", help="the skin's weights file (default: "
+                   "automatic weights; a weights file naming its mesh needs no --skin)")
+    p.add_argument("--no-skin", action="store_true",
+                   help="draw the model's primitives, not its skin")
     p.set_defaults(func=run_render)
 
     p = add_command(
@@ -232,8 +238,11 @@ class Progress:
 def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = None, *,
                 speed: float | None = None, max_seconds: float | None = None,
                 orbit: bool = False, progress: TextIO | None = None,
-                model_file: str | Path | None = None) -> RenderPlan:
-    """Render ``clip_path`` to ``output`` (MP4) and/or PNGs in ``frames_dir``."""
+                model_file: str | Path | None = None, skin_mesh: str | None = None,
+                skin_weights: str | None = None, skin: bool = True) -> RenderPlan:
+    """Render ``clip_path`` to ``output`` (MP4) and/or PNGs in ``frames_dir``; the model wears
+    its skin as in the viewer (``skin_mesh`` / ``skin_weights`` files, else the model file's
+    ``[skin]``, else the built-in hand / humanoid skin) unless ``skin`` is False."""
     import os
     from contextlib import ExitStack
 
@@ -256,6 +265,12 @@ def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = 
         model = load_model(clip.model)
     if not clip.keys:
         raise ArmikError(f"{clip_path}: the clip has no keys to render")
+    if not skin and (skin_mesh is not None or skin_weights is not None):
+        raise ArmikError("--no-skin with --skin / --weights: keep one of them")
+    from armik.skin.builtin import vertex_colors
+    from armik.skin.choose import skin_for
+
+    worn = skin_for(model, skin_mesh, skin_weights) if skin else None  # bad files: one line
     sampler = ClipSampler(clip)
     plan = plan_frames(clip.start, clip.end, speed=speed, max_seconds=max_seconds,
                        name=f"{clip_path}")
@@ -272,11 +287,16 @@ def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = 
         if frames_dir is not None:
             sinks.append(stack.enter_context(PngFrames(frames_dir, SIZE)))
         renderer = stack.enter_context(OffscreenRenderer(SIZE))
+        skin_view = None
+        if worn is not None:  # GL code: imported once the offscreen context exists
+            from armik.viewer.skin_view import SkinMesh
+
+            skin_view = SkinMesh(worn, vertex_colors(model, worn))
         for k, t in enumerate(plan.times):
             cam = camera
             if orbit:
                 cam = replace(camera, yaw=camera.yaw + ORBIT_RAD_S * k / plan.fps)
-            frame = renderer.render(model, sampler.pose(float(t)), cam)
+            frame = renderer.render(model, sampler.pose(float(t)), cam, skin=skin_view)
             for s in sinks:
                 s.write(frame)
             bar.update(k + 1)
@@ -286,7 +306,8 @@ def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = 
 def run_render(args: argparse.Namespace) -> int:
     """``armik render``: write the clip's video and/or frames; returns the exit status."""
     plan = render_clip(args.clip, args.output, args.frames, speed=args.speed,
-                       max_seconds=args.max_seconds, orbit=args.orbit, model_file=args.model)
+                       max_seconds=args.max_seconds, orbit=args.orbit, model_file=args.model,
+                       skin_mesh=args.skin, skin_weights=args.weights, skin=not args.no_skin)
     where = " and ".join(str(p) for p in (args.output, args.frames) if p is not None)
     print(f"wrote {len(plan.times)} frames ({plan.seconds:.2f} s at {plan.fps} fps, "
           f"{SIZE[0]}x{SIZE[1]}) to {where}")

@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "models (and the files given with --model-file); H in the window lists every key. "
         "Without a display, set SDL_VIDEODRIVER=offscreen PYOPENGL_PLATFORM=egl.",
         example=["armik view", "armik view humanoid",
-                 "armik view --model-file my_arm.urdf --size 1280x720"],
+                 "armik view --model-file my_arm.urdf --size 1280x720",
+                 "armik view hand --skin my_hand.obj --weights my_hand.json"],
     )
     p.add_argument(
         "model",
@@ -33,6 +34,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="F",
         help="add a model file to the 1-9 list (repeatable)",
     )
+    p.add_argument("--skin", default=None, metavar="MESH.obj",
+                   help="draw the first model shown with this skin mesh (OBJ, in the model's "
+                   "rest pose, metres; see docs/skin_format.md) instead of its own")
+    p.add_argument("--weights", default=None, metavar="W.json",
+                   help="the skin's weights file (default: automatic weights; a weights file "
+                   "that names its mesh needs no --skin)")
     p.add_argument("--size", default="960x540", help="window size WxH [px] (default 960x540)")
     p.add_argument(
         "--screenshot-dir",
@@ -59,13 +66,36 @@ def parse_size(text: str) -> tuple[int, int]:
     return (w, h)
 
 
-def default_extensions(directory: str) -> list[object]:
+def default_extensions(directory: str, skins: dict[str, object] | None = None) -> list[object]:
     """The viewer extensions ``armik view`` runs with: the animation timeline (K, Enter, ...),
-    F9 window recording, and skins (V)."""
+    F9 window recording, and skins (V); ``skins`` maps model names to skins loaded from files
+    (the others: their model file's ``[skin]``, else the built-in hand and humanoid skins)."""
     from armik.viewer.skin_view import SkinExtension
     from armik.viewer.timeline import anim_extensions
 
-    return [*anim_extensions(directory=directory), SkinExtension()]
+    return [*anim_extensions(directory=directory), SkinExtension(skins)]  # type: ignore[arg-type]
+
+
+def file_skins(models: list[object], first: int, mesh: str | None, weights: str | None
+               ) -> dict[str, object]:
+    """Skins read now, so a bad file is one line and exit 2 before the window opens: the
+    first model's from ``--skin`` / ``--weights``, and every loaded model's ``[skin]``.
+    ``models[first]`` is loaded if it is still a name."""
+    import armik
+    from armik.skin.choose import model_skin_files, skin_for
+
+    if mesh is not None or weights is not None:
+        if isinstance(models[first], str):
+            models[first] = armik.load_model(models[first])
+    out: dict[str, object] = {}
+    for i, m in enumerate(models):
+        if isinstance(m, str):
+            continue
+        if i == first and (mesh is not None or weights is not None):
+            out[m.name] = skin_for(m, mesh, weights)  # type: ignore[attr-defined]
+        elif model_skin_files(m) is not None:
+            out[m.name] = skin_for(m)  # type: ignore[attr-defined]
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,11 +116,12 @@ def run(args: argparse.Namespace) -> int:
     if first >= 9:  # keys 1-9 reach the first nine; keep the requested one reachable
         models.insert(8, models.pop(first))
         first = 8
+    skins = file_skins(models, first, args.skin, args.weights)
     from armik.viewer.app import run_viewer
 
     return run_viewer(
         models,
-        extensions=default_extensions(args.screenshot_dir),
+        extensions=default_extensions(args.screenshot_dir, skins),
         report=args.report,
         size=size,
         max_frames=args.max_frames,

@@ -39,7 +39,9 @@ from armik.model.fields import (
 )
 from armik.model.files import parse_toml, read_text
 
-TOP_KEYS = ("name", "description", "frame", "link", "joint")
+TOP_KEYS = ("name", "description", "frame", "link", "joint", "skin")
+#: ``[skin]``: an OBJ mesh and/or an armik weights file, relative to the model file.
+SKIN_KEYS = ("mesh", "weights")
 LINK_KEYS = ("name", "geometry")
 GEOM_KEYS = ("shape", "size", "xyz", "rpy_deg", "color", "from", "to", "radius")
 JOINT_KEYS = ("name", "kind", "parent", "child", "origin", "rpy_deg", "center", "axis",
@@ -243,8 +245,32 @@ def spec_from_toml(data: Mapping[str, Any], path: str | Path | None = None) -> M
     joints = [s for _f, s in raw]
     if frame == "world":
         joints = _world_to_parent(joints)
+    meta = {"frame": frame, "description": top.string("description", "")}
+    meta.update(_skin_files(top, path))
     return ModelSpec(name, tuple(links), tuple(joints), None if path is None else str(path),
-                     {"frame": frame, "description": top.string("description", "")})
+                     meta)
+
+
+def _skin_files(top: Fields, path: str | Path | None) -> dict[str, str]:
+    """``[skin]`` mesh / weights as paths relative to the model file's folder, under the
+    metadata keys ``skin_mesh`` / ``skin_weights`` (the files are read when the skin is
+    loaded, see ``armik.skin.files.load_skin``)."""
+    if not top.has("skin"):
+        return {}
+    sk = top.table_of("skin")
+    sk.check_keys(SKIN_KEYS)
+    if not any(sk.has(k) for k in SKIN_KEYS):
+        raise top.error("skin", "the [skin] table names no file",
+                        'give mesh = "arm.obj" and/or weights = "arm.json" (next to this file)')
+    base = Path(path).parent if path is not None else Path(".")
+    out = {}
+    for key, suffix in (("mesh", ".obj"), ("weights", ".json")):
+        if sk.has(key):
+            rel = sk.string(key, max_len=1024)
+            if not rel.strip():
+                raise sk.error(key, "is empty", f"give the {suffix} file's path")
+            out[f"skin_{key}"] = str(base / rel)
+    return out
 
 
 def _world_to_parent(joints: list[JointSpec]) -> list[JointSpec]:

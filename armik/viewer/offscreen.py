@@ -82,21 +82,26 @@ class OffscreenRenderer:
         *,
         pins: Sequence[Any] = (),
         hud: Sequence[str] = (),
+        skin: Any = None,
         **options: Any,
     ) -> np.ndarray:
         """The model at pose ``q`` as an (H, W, 3) uint8 image, top row first.
 
         ``camera`` defaults to one framing the model's rest pose. ``options`` are the fields of
         :class:`armik.viewer.scene.SceneOptions` (``axes``, ``grid``, ``shadow``,
-        ``selected_link``, ``ghost_q``...). ``hud`` lines are drawn top-left.
+        ``selected_link``, ``ghost_q``...). ``hud`` lines are drawn top-left. ``skin``: a
+        :class:`~armik.viewer.skin_view.SkinMesh` drawn at the pose instead of the primitives
+        (as the viewer's default look; ``show_model=True`` draws both).
         """
         if not self._open:
             raise RuntimeError("OffscreenRenderer.render() outside its `with` block")
         from armik.viewer.scene import SceneOptions, draw_scene
 
         cam = camera if camera is not None else default_camera(model, self.size)
+        if skin is not None:
+            options.setdefault("show_model", False)
         opts = replace(SceneOptions(), **options)
-        draw_scene(
+        poses = draw_scene(
             self._renderer,
             model,
             np.asarray(q, dtype=np.float64),
@@ -106,6 +111,10 @@ class OffscreenRenderer:
             pins=pins,
             options=opts,
         )
+        if skin is not None:
+            skin.update(poses)
+            self._renderer.use_lit()
+            skin.draw()
         self._renderer.end_scene()
         if hud:
             self._hud.draw(list(hud), self.size)

@@ -239,6 +239,11 @@ class Renderer:
         if self._programs is not None:
             self._programs.lit.use()
 
+    def use_lit(self) -> None:
+        """Make the per-pixel lit program current again (after unlit lines or markers), for
+        geometry an extension draws itself (the skin)."""
+        self._use_lit()
+
     def begin_frame(
         self,
         camera: Camera,

@@ -28,8 +28,10 @@ from typing import Any
 import numpy as np
 from OpenGL import GL
 
+from armik.errors import ArmikError
 from armik.skin.blend import Skin, SkinMethod
 from armik.skin.builtin import builtin_skin, twist_demo, vertex_colors
+from armik.skin.choose import BUILTIN_SKINS, model_skin_files, skin_for
 from armik.skin.files import load_skin
 from armik.skin.mesh import enclosed_volume, ray_intersect
 from armik.viewer.camera import Camera
@@ -44,7 +46,6 @@ SKIN_COLOR = (0.87, 0.70, 0.58, 1.0)
 SKIN_ALPHA_OVER_SKELETON = 0.3
 STICK = (0.97, 0.97, 1.0)  # the x-ray skeleton's bones
 JOINT_BALL = (1.0, 0.78, 0.30)  # and its joints
-BUILTIN_SKINS = ("hand", "humanoid")
 
 
 class SkinDisplay(Enum):
@@ -171,6 +172,7 @@ class SkinExtension(BaseExtension):
         self._make = make_skin
         self._builtin = builtin
         self._meshes: dict[str, SkinMesh | None] = {}
+        self.errors: dict[str, str] = {}  # model name -> why its skin file did not load
 
     # ------------------------------------------------------------------ skins
     def mesh_for(self, model: Any) -> SkinMesh | None:
@@ -178,6 +180,11 @@ class SkinExtension(BaseExtension):
         name = model.name
         if name not in self._meshes:
             skin = self._given.get(name)
+            if skin is None and model_skin_files(model) is not None:
+                try:
+                    skin = skin_for(model)
+                except ArmikError as err:  # the CLI checks it first; a model loaded later
+                    self.errors[name] = str(err)  # (keys 1-9) shows the error in the HUD
             if skin is None:
                 make = self._make
                 if make is None and name in self._builtin:
@@ -284,7 +291,8 @@ class SkinExtension(BaseExtension):
         """The skin's line for the HUD: display mode, method and vertex count."""
         mesh = self.mesh_for(ctx.session.model)
         if mesh is None:
-            return []
+            error = self.errors.get(ctx.session.model.name)
+            return [] if error is None else [f"skin not loaded: {error}"]
         if self.display is SkinDisplay.SKELETON:
             return ["skin: hidden (V)"]
         method = "dual quaternion" if mesh.method is SkinMethod.DUAL_QUATERNION else "linear"
