@@ -230,14 +230,18 @@ class PosingSession:
             self.q[e.index] = v
         return v
 
-    def nudge(self, direction: int, *, fine: bool = False) -> float | None:
-        """Step the selected entry up (+1) or down (-1) by one key step (fine: a tenth)."""
+    def nudge(self, direction: int, *, fine: bool = False, key: Any = None) -> float | None:
+        """Step the selected entry up (+1) or down (-1) by one key step (fine: a tenth).
+        Each nudge is its own undo step, unless they share a ``key`` (one held key's repeats:
+        one undo step for the whole hold)."""
         e = self.selected_entry()
         if e is None:
             return None
         step = e.step * (FINE if fine else 1.0)
-        self.history.close()
-        return self.set_entry(self.selected, float(self.q[e.index]) + direction * step)
+        if key is None:
+            self.history.close()
+        return self.set_entry(self.selected, float(self.q[e.index]) + direction * step,
+                              key=None if key is None else ("nudge", key))
 
     def set_q(self, q: Sequence[float] | np.ndarray, *, record: bool = True) -> None:
         """Replace the whole pose (projected into the limits); ``record`` makes it undoable."""

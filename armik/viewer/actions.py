@@ -116,7 +116,8 @@ def handle_action(app: Any, action: Action) -> None:
         Action.JOINT_DEC_FINE,
     ):
         up = action in (Action.JOINT_INC, Action.JOINT_INC_FINE)
-        s.nudge(+1 if up else -1, fine=action in (Action.JOINT_INC_FINE, Action.JOINT_DEC_FINE))
+        s.nudge(+1 if up else -1, fine=action in (Action.JOINT_INC_FINE, Action.JOINT_DEC_FINE),
+                key=getattr(app, "held_key", None))  # a held key's repeats: one undo step
     elif action is Action.ADD_PIN:
         if s.pick is None:
             ctx.notify("left-click a link first, then press P to pin that point")

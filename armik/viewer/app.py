@@ -138,6 +138,9 @@ class ViewerApp:
         self._settle = 0
         self._pending: list[Any] = []  # events taken by run()'s idle wait
         self._last_drawn_frame = -1
+        self._held: dict[int, int] = {}  # keys down now -> the press they belong to
+        self._presses = 0
+        self.held_key: tuple[int, int] | None = None  # (key, press) of the last KEYDOWN
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> ViewerApp:
@@ -230,9 +233,19 @@ class ViewerApp:
             return
         if self.ui.is_open:
             self.ui.process_event(event)
+        if event.type == pygame.KEYUP:
+            if self._held.pop(int(event.key), None) is not None:
+                self.session.end_edit()  # a held key's edit ends when it is released
+            self.held_key = None
+            return
         if event.type == pygame.KEYDOWN:
             if self.ui.wants_text():
                 return
+            k = int(event.key)
+            if k not in self._held:  # a new press; repeats (no KEYUP between) keep its id
+                self._presses += 1
+                self._held[k] = self._presses
+            self.held_key = (k, self._held[k])
             action = translate(event)
             if action is not None:
                 self.dispatch(action)

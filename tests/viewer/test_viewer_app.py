@@ -404,3 +404,32 @@ def test_orbiting_down_stops_above_the_floor(app):
     frames(app)
     assert app.camera.eye[2] == pytest.approx(z + max(0.005, 0.01 * app.floor.size), abs=1e-6)
     assert app.camera.pitch < 0.2  # it did orbit down, to the floor
+
+
+def test_a_held_arrow_key_is_one_undo_step(app):
+    """Key repeats (KEYDOWN after KEYDOWN, no KEYUP between, as pygame's key repeat and X's
+    autorepeat send them) are one edit; separate presses are separate edits."""
+    s = app.session
+    q0 = s.q.copy()
+    for _ in range(6):  # held: the first press and five repeats
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_RIGHT, mod=0,
+                                             unicode=""))
+        frames(app)
+    pygame.event.post(pygame.event.Event(pygame.KEYUP, key=pygame.K_RIGHT, mod=0, unicode=""))
+    frames(app)
+    e = s.selected_entry()
+    held = s.q.copy()
+    assert held[e.index] == pytest.approx(q0[e.index] + 6 * e.step)
+    key(pygame.K_RIGHT)  # two separate presses
+    frames(app)
+    key(pygame.K_RIGHT)
+    frames(app)
+    assert s.q[e.index] == pytest.approx(q0[e.index] + 8 * e.step)
+    key(pygame.K_z, pygame.KMOD_CTRL)
+    frames(app)
+    key(pygame.K_z, pygame.KMOD_CTRL)
+    frames(app)
+    assert np.allclose(s.q, held)  # the two presses: two undo steps
+    key(pygame.K_z, pygame.KMOD_CTRL)
+    frames(app)
+    assert np.allclose(s.q, q0)  # the whole hold: one undo step
