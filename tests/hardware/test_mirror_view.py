@@ -144,6 +144,9 @@ def test_the_mirrors_frame_cap_sleeps_out_each_frame(monkeypatch):
     monkeypatch.setattr("armik.viewer.app.time.sleep", sleep)
     app = ViewerApp([armik.load_model("planar3")], clock=lambda: now[0])
     with app:
+        # every frame drawn, as with the mirror's arm link (without one, an unchanging view
+        # would idle: run() then waits for events instead of drawing, see test_viewer_idle)
+        app.keep_pixels = True
         app.run(max_frames=5, max_fps=MIRROR_MAX_FPS)
         assert slept == pytest.approx([1 / MIRROR_MAX_FPS] * 4)
         slept.clear()
