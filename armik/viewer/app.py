@@ -563,9 +563,10 @@ class ViewerApp:
         """Every key and mouse binding for the help overlay, extensions' lines last; an
         extension's line for a key the keymap already lists replaces that line's text (one
         row per key)."""
-        from armik.viewer.input import MOUSE_HELP, help_lines
+        from armik.viewer.input import HARDWARE_ACTIONS, MOUSE_HELP, help_lines
 
-        rows = list(help_lines()) + list(MOUSE_HELP)
+        without = () if self.link is not None else HARDWARE_ACTIONS  # no arm: no servo keys
+        rows = list(help_lines(without=without)) + list(MOUSE_HELP)
         for ext in self.extensions:
             for key, what in ext.help_lines():
                 at = next((i for i, (k, _) in enumerate(rows) if k == key), None)

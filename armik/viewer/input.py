@@ -87,6 +87,10 @@ class Action(Enum):
 
 
 MODEL_ACTIONS: tuple[Action, ...] = tuple(Action[f"MODEL_{i}"] for i in range(1, 10))
+#: Keys for a connected arm (``armik mirror``): not listed where there is no arm.
+HARDWARE_ACTIONS: tuple[Action, ...] = (
+    Action.TOGGLE_TORQUE, Action.EMERGENCY_STOP, Action.TOGGLE_FOLLOW,
+)
 
 
 def model_index(action: Action) -> int | None:
@@ -328,13 +332,17 @@ _MERGED: tuple[tuple[str, str, tuple[Action, ...]], ...] = (
 )
 
 
-def help_rows(keymap: Iterable[Binding] = KEYMAP) -> list[tuple[str, str, tuple[Action, ...]]]:
+def help_rows(
+    keymap: Iterable[Binding] = KEYMAP, without: Iterable[Action] = ()
+) -> list[tuple[str, str, tuple[Action, ...]]]:
     """(keys, what, actions covered) for the help overlay, in keymap order; related actions
-    share a row (the nine model keys, +/-, undo/redo...)."""
+    share a row (the nine model keys, +/-, undo/redo...). Actions in ``without`` (keys that do
+    nothing in this command, such as the servo keys in ``armik view``) are left out."""
     merged = {a: row for row in _MERGED for a in row[2]}
     labels: dict[Action, list[str]] = {}
+    skip = set(without)
     for b in keymap:
-        if not b.label.startswith("keypad"):
+        if not b.label.startswith("keypad") and b.action not in skip:
             labels.setdefault(b.action, []).append(b.label)
     out: list[tuple[str, str, tuple[Action, ...]]] = []
     done: set[Action] = set()
@@ -353,6 +361,8 @@ def help_rows(keymap: Iterable[Binding] = KEYMAP) -> list[tuple[str, str, tuple[
     return out
 
 
-def help_lines(keymap: Iterable[Binding] = KEYMAP) -> list[tuple[str, str]]:
-    """(keys, what) rows of the help overlay for every key binding."""
-    return [(k, w) for k, w, _ in help_rows(keymap)]
+def help_lines(
+    keymap: Iterable[Binding] = KEYMAP, without: Iterable[Action] = ()
+) -> list[tuple[str, str]]:
+    """(keys, what) rows of the help overlay for every key binding (but ``without``)."""
+    return [(k, w) for k, w, _ in help_rows(keymap, without)]

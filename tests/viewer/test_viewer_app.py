@@ -433,3 +433,19 @@ def test_a_held_arrow_key_is_one_undo_step(app):
     key(pygame.K_z, pygame.KMOD_CTRL)
     frames(app)
     assert np.allclose(s.q, q0)  # the whole hold: one undo step
+
+
+def test_view_help_lists_no_servo_keys(app):
+    """``armik view`` has no arm: its help overlay lists no T / E / G (the servo keys); the
+    keymap still has them for ``armik mirror``, whose arm link makes them apply."""
+    from armik.viewer.input import HARDWARE_ACTIONS, help_rows
+
+    keys = [k for k, _ in app.help_rows()]
+    assert not {"T", "E", "G"} & set(keys)
+    full = {k for k, _, _ in help_rows()}
+    assert {"T", "E", "G"} <= full
+    rows = help_rows(without=HARDWARE_ACTIONS)
+    assert all(not set(a) & set(HARDWARE_ACTIONS) for _, _, a in rows)
+    app.link = object()  # with an arm (the rows only look at whether there is one)
+    assert {"T", "E", "G"} <= {k for k, _ in app.help_rows()}
+    app.link = None
