@@ -170,8 +170,14 @@ class ViewerApp:
         return self
 
     def close(self) -> None:
-        """Close imgui and the window."""
+        """Close imgui and the window; extensions with an ``on_exit(ctx)`` hook (the timeline
+        keeps unsaved clip keys in a recovery file) run first."""
         import pygame
+
+        for ext in self.extensions:
+            hook = getattr(ext, "on_exit", None)
+            if hook is not None:
+                hook(self.ctx)
 
         if self.ui.is_open:
             self.ui.close()

@@ -33,6 +33,7 @@ from armik.viewer.panel import PANEL_ROOM
 FRAME = 1.0 / 30.0  # scrub / key-move step [s]
 COARSE = 1.0  # Shift scrub step [s]
 NEW_KEY_GAP = 1.0  # after a key is appended at the end, the playhead moves on by this [s]
+QUIT_CONFIRM_S = 5.0  # a second Esc / Q within this [s] quits with unsaved keys
 
 
 class TimelineExtension(BaseExtension):
@@ -61,6 +62,10 @@ class TimelineExtension(BaseExtension):
         self._sampler: ClipSampler | None = None
         self._sampled: Clip | None = None
         self._stash: dict[str, Clip] = {}  # clips of the models not shown now
+        # per model, the clip as last saved or loaded (clips are immutable: an edit makes a
+        # new one, so "unsaved" is "not that object")
+        self._saved: dict[str, Clip] = {} if clip is None else {clip.model: clip}
+        self._quit_asked: float | None = None  # ctx.time [s] of the Esc / Q that asked
 
     # ------------------------------------------------------------------ state helpers
 
@@ -119,6 +124,8 @@ class TimelineExtension(BaseExtension):
     def on_action(self, action: Action, ctx: ViewerContext) -> bool:
         """Run a timeline key (K, Delete, play, loop, scrub, N / B, save, load); a file error
         becomes a notice. True if the action was the timeline's."""
+        if action is Action.QUIT:
+            return self._hold_quit(ctx)
         handler = _HANDLERS.get(action)
         if handler is None:
             return False
@@ -127,6 +134,54 @@ class TimelineExtension(BaseExtension):
         except ArmikError as err:
             ctx.notify(str(err), 6.0)
         return True
+
+    def unsaved(self) -> list[Clip]:
+        """Clips with keys that differ from what was last saved or loaded (every model's)."""
+        clips = [self.clip, *self._stash.values()]
+        return [c for c in clips if c is not None and c.keys and c is not self._saved.get(c.model)]
+
+    def _hold_quit(self, ctx: ViewerContext) -> bool:
+        """Esc / Q with unsaved keys asks first (True: the quit is held); a second one within
+        :data:`QUIT_CONFIRM_S` quits, and :meth:`on_exit` keeps a recovery copy."""
+        pending = self.unsaved()
+        if not pending:
+            return False
+        asked = self._quit_asked
+        if asked is not None and 0.0 <= ctx.time - asked <= QUIT_CONFIRM_S:
+            return False
+        self._quit_asked = ctx.time
+        n = sum(len(c.keys) for c in pending)
+        models = ", ".join(c.model for c in pending)
+        ctx.notify(f"{n} unsaved clip keys ({models}): Ctrl+S saves; Esc / Q again quits "
+                   f"(the keys are kept in a recovery file)", QUIT_CONFIRM_S)
+        return True
+
+    def recovery_path(self, model: str) -> Path:
+        """Where :meth:`on_exit` keeps ``model``'s unsaved clip: next to ``clip_path``, else
+        in ``directory``."""
+        folder = self.directory if self.clip_path is None else self.clip_path.parent
+        return folder / f"armik_{file_component(model)}.recovery.clip.toml"
+
+    def on_exit(self, ctx: ViewerContext) -> list[Path]:
+        """The window is closing (Esc / Q confirmed, window closed, Ctrl-C): each clip with
+        unsaved keys is written to :meth:`recovery_path`, and stderr says where (one line per
+        clip). Returns the files written; a file that cannot be written is said, not raised."""
+        import sys
+
+        written = []
+        for clip in self.unsaved():
+            path = self.recovery_path(clip.model)
+            try:
+                save_clip(clip, path)
+            except ArmikError as err:
+                print(f"armik: {len(clip.keys)} unsaved clip keys of '{clip.model}' are lost: "
+                      f"{err}", file=sys.stderr)
+                continue
+            written.append(path)
+            print(f"armik: {len(clip.keys)} unsaved clip keys of '{clip.model}' kept in {path} "
+                  f"(load: armik view {clip.model}, then Ctrl+O with that file as the clip)",
+                  file=sys.stderr)
+        return written
 
     def add_key(self, ctx: ViewerContext) -> None:
         """Key the current pose at the playhead (replacing a key within half a frame)."""
@@ -211,12 +266,14 @@ class TimelineExtension(BaseExtension):
             ctx.notify("nothing to save: add keys with K")
             return
         path = save_clip(clip, self.path_for(ctx))
+        self._saved[clip.model] = clip
         ctx.notify(f"saved {len(clip.keys)} keys to {path}")
 
     def load(self, ctx: ViewerContext) -> None:
         """Load the clip from :meth:`path_for` and go to its start."""
         path = self.path_for(ctx)
         self.clip = load_clip(path, ctx.session.model)
+        self._saved[self.clip.model] = self.clip
         self.selected, self.playing = None, False
         self._set_playhead(ctx, self.clip.start)
         ctx.notify(f"loaded {path}: {len(self.clip.keys)} keys, {self.clip.duration:.2f} s")

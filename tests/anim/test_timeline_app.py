@@ -124,3 +124,41 @@ def test_clicking_the_bar_moves_the_playhead(app):
         a.frame(DT)
     assert tl.playhead == pytest.approx(1.0, abs=0.1)
     np.testing.assert_allclose(a.session.q, ClipSampler(tl.clip).pose(tl.playhead), atol=1e-9)
+
+
+def test_quitting_with_unsaved_keys_asks_then_keeps_a_recovery_file(app, tmp_path, capsys):
+    from armik.model.clipfile import load_clip
+
+    a, _tl = app
+    s: PosingSession = a.session
+    key(pygame.K_k)
+    s.set_q([0.5, 0.2, -0.3])
+    key(pygame.K_k)
+    a.frame(DT)
+    key(pygame.K_q)
+    assert a.frame(DT) is True  # held: the keys are not saved
+    assert any("2 unsaved clip keys (planar3)" in m for m in a.ctx.active_messages())
+    key(pygame.K_ESCAPE)  # again, within 5 s: quits
+    assert a.frame(DT) is False
+    a.close()
+    err = capsys.readouterr().err
+    recovery = tmp_path / "armik_planar3.recovery.clip.toml"
+    assert f"2 unsaved clip keys of 'planar3' kept in {recovery}" in err
+    assert err.count("\n") == 1
+    clip = load_clip(recovery, s.model)
+    assert [k.time for k in clip.keys] == [0.0, 1.0]
+    np.testing.assert_allclose(clip.keys[1].q, [0.5, 0.2, -0.3])
+    a.open()  # for the fixture's own close
+
+
+def test_saved_keys_quit_at_once_and_leave_no_recovery_file(app, tmp_path):
+    a, tl = app
+    key(pygame.K_k)
+    a.frame(DT)
+    key(pygame.K_s, pygame.KMOD_CTRL)
+    a.frame(DT)
+    assert (tmp_path / "clip.toml").exists()
+    key(pygame.K_q)
+    assert a.frame(DT) is False
+    assert tl.on_exit(a.ctx) == []
+    assert not list(tmp_path.glob("*.recovery.clip.toml"))
