@@ -125,6 +125,40 @@ def draw_panel(
     return actions
 
 
+#: Narrowest joint slider [px]; a joint name wider than the rest of the row is shortened.
+MIN_SLIDER_W = 90.0
+CELL_PAD = 8.0  # imgui's cell padding and spacing per column [px]
+
+
+def fit_label(label: str, width: float, measure: Any) -> str:
+    """``label`` if ``measure(label)`` [px] fits ``width``, else shortened in the middle with
+    "~", keeping the start and the end: a ball joint's axis (".x") always shows."""
+    if measure(label) <= width:
+        return label
+    head, dot, axis = label.rpartition(".")
+    tail = dot + axis if head and len(axis) <= 2 else label[-2:]
+    base = head if dot and len(axis) <= 2 else label[:-2]
+    for n in range(len(base) - 1, 0, -1):
+        cand = base[:n] + "~" + tail
+        if measure(cand) <= width:
+            return cand
+    return "~" + tail
+
+
+def joint_columns(
+    labels: Sequence[str], limits: Sequence[str], avail: float, measure: Any
+) -> tuple[float, float, float]:
+    """Widths [px] of the joint table's (slider, name, limits) columns in ``avail`` px: the
+    name column as wide as the widest name (no name cut), the limits as wide as the widest
+    limits text, the slider the rest but at least :data:`MIN_SLIDER_W` (then names are
+    shortened by :func:`fit_label`, the full name in the tooltip)."""
+    name_w = max((measure(t) for t in labels), default=0.0)
+    lim_w = max((measure(t) for t in limits), default=0.0)
+    room = avail - 3 * CELL_PAD
+    name_w = max(0.0, min(name_w, room - lim_w - MIN_SLIDER_W))
+    return (max(MIN_SLIDER_W, room - name_w - lim_w), name_w, lim_w)
+
+
 def _joint_sliders(ui: Any, session: Any) -> None:
     """One table row per q entry; only the rows in view are submitted (a list clipper), and
     the selected one is always (so it can be scrolled into view)."""
@@ -133,9 +167,16 @@ def _joint_sliders(ui: Any, session: Any) -> None:
     flags = imgui.TableFlags_.sizing_fixed_fit | imgui.TableFlags_.no_pad_outer_x
     if not imgui.begin_table("joints", 3, flags):
         return
-    imgui.table_setup_column("value", imgui.TableColumnFlags_.width_fixed, 100)
-    imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_stretch)
-    imgui.table_setup_column("limits", imgui.TableColumnFlags_.width_fixed, 80)
+    entries = session.entries
+    widths = joint_columns(
+        [e.label for e in entries], [limits_text(e.kind, e.lower, e.upper) for e in entries],
+        imgui.get_content_region_avail().x, lambda t: imgui.calc_text_size(t).x,
+    )
+    ui.joint_name_width = widths[1]
+    ui.joint_name_need = max((imgui.calc_text_size(e.label).x for e in entries), default=0.0)
+    imgui.table_setup_column("value", imgui.TableColumnFlags_.width_fixed, widths[0])
+    imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_fixed, widths[1])
+    imgui.table_setup_column("limits", imgui.TableColumnFlags_.width_fixed, widths[2])
     clipper = imgui.ListClipper()
     clipper.begin(len(session.entries))
     if session.entries:
@@ -166,16 +207,21 @@ def _joint_row(ui: Any, session: Any, pos: int) -> None:
     if selected and ui.scrolled_to != (session.model_index, pos):
         imgui.set_scroll_here_y(0.5)  # keep the joint chosen by key or click in view
         ui.scrolled_to = (session.model_index, pos)
+    shown = fit_label(e.label, ui.joint_name_width, lambda t: imgui.calc_text_size(t).x)
+    ui.joint_labels[pos] = shown
     if selected:
-        imgui.text_colored(imgui.ImVec4(*SELECTED), e.label)
+        imgui.text_colored(imgui.ImVec4(*SELECTED), shown)
     else:
-        imgui.text(e.label)
-    if imgui.is_item_hovered():  # long names are clipped by the column
+        imgui.text(shown)
+    if imgui.is_item_hovered():  # the full name (a very long one is shortened in the row)
         imgui.set_tooltip(f"{e.label}: {limits_text(e.kind, e.lower, e.upper)}")
     imgui.table_set_column_index(2)
     imgui.text_colored(imgui.ImVec4(*DIM), limits_text(e.kind, e.lower, e.upper))
     if active:
         session.selected = pos
+        # the row is under the cursor already: scrolling it to the middle would move the
+        # slider away from the pointer that is dragging it
+        ui.scrolled_to = (session.model_index, pos)
     if changed:
         session.set_entry(pos, v / scale, key=("slider", pos))
     if deactivated:

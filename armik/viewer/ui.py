@@ -31,6 +31,9 @@ class UiLayer:
         self.rects: list[tuple[float, float, float, float]] = []  # imgui windows (x, y, w, h)
         self.item_rects: dict[str, tuple[float, float, float, float]] = {}  # widgets, for tests
         self.scrolled_to: tuple[int, int] | None = None  # the panel row last scrolled into view
+        self.joint_name_width = 0.0  # the joint table's name column [px], this frame
+        self.joint_name_need = 0.0  # the widest joint name [px], this frame
+        self.joint_labels: dict[int, str] = {}  # q entry position -> the name as shown
 
     def open(self, size: tuple[int, int]) -> None:
         """Create the imgui context and its pygame backend for a window of ``size`` [px]."""

@@ -449,3 +449,58 @@ def test_view_help_lists_no_servo_keys(app):
     app.link = object()  # with an arm (the rows only look at whether there is one)
     assert {"T", "E", "G"} <= {k for k, _ in app.help_rows()}
     app.link = None
+
+
+@pytest.mark.parametrize("number", [pygame.K_4, pygame.K_5])  # hand, humanoid
+def test_joint_names_are_shown_in_full(app, number):
+    """Every joint's name fits its column (ball joints show their axis: "shoulder_l.x")."""
+    key(number)
+    frames(app, 3)
+    s = app.session
+    assert s.model.name in ("hand", "humanoid")
+    shown = app.ui.joint_labels
+    assert shown  # rows were drawn
+    for pos, text in shown.items():
+        assert text == s.entries[pos].label
+    assert app.ui.joint_name_need > 60  # measured: "ankle_pitch_l", "thumb_cmc.x"
+    assert app.ui.joint_name_width >= app.ui.joint_name_need  # every row's name fits
+    assert any(t.endswith((".x", ".y", ".z")) for t in shown.values()) or s.model.name == "hand"
+
+
+def test_fit_label_keeps_the_axis_of_a_long_ball_joint_name():
+    from armik.viewer.panel import fit_label, joint_columns
+
+    def measure(t):
+        return 7.0 * len(t)
+
+    assert fit_label("shoulder_l.x", 200, measure) == "shoulder_l.x"
+    short = fit_label("a_very_long_shoulder_name_left.z", 70, measure)
+    assert short.endswith("~.z") and measure(short) <= 70 and short.startswith("a_very")
+    assert fit_label("x" * 40, 70, measure).endswith("~xx")
+    slider, name, lim = joint_columns(["ankle_pitch_l", "j1"], ["-45..60 deg"], 284, measure)
+    assert name == measure("ankle_pitch_l") and lim == measure("-45..60 deg")
+    assert slider >= 90 and slider + name + lim <= 284
+    slider, name, _ = joint_columns(["n" * 60], ["-1..1"], 284, measure)
+    assert slider == 90 and name < measure("n" * 60)  # the slider keeps its room
+
+
+def test_dragging_a_slider_does_not_scroll_the_joint_list(app):
+    key(pygame.K_5)  # the humanoid: more joints than the list shows
+    frames(app, 3)
+    rects = app.ui.item_rects
+    rows = sorted((r[1], k) for k, r in rects.items() if k.startswith("q") and r[1] < 400)
+    y0, name = rows[-1]  # a row low in the list, far from its middle
+    x, y, w, h = rects[name]
+    start = (x + w / 2, y + h / 2)
+    mouse("move", start)
+    frames(app)
+    mouse("down", start)
+    frames(app)
+    for k in range(1, 6):
+        mouse("move", (start[0] + 6 * k, start[1]))
+        frames(app)
+        assert app.ui.item_rects[name][1] == pytest.approx(y0)  # still under the pointer
+    mouse("up", (start[0] + 30, start[1]))
+    frames(app, 2)
+    assert app.session.selected == int(name[1:])
+    assert app.ui.item_rects[name][1] == pytest.approx(y0)
