@@ -8,12 +8,22 @@ clock: the caller runs :meth:`PosingSession.step` once per frame.
 Undo covers pose changes (sliders, keys, rest) and pin edits (add, remove, clear, drag); a
 continuous edit (a slider drag, a pin drag) is one undo step. Switching models resets q to rest
 and clears pins, selection and history.
+
+The pin rule: a pin's target only moves when the user moves it (a drag, a rotation handle). Any
+other change of the pose -- an FK slider or key, R (rest), a clip, follow mode -- re-targets
+every pin and orientation task to where its point (its link) is in the new pose, so the next IK
+frame keeps that pose instead of undoing the edit.
+
+Solving keeps up with the pointer: each frame (:meth:`PosingSession.step` with the caller's
+clock) iterates damped least-squares steps until the pose has converged or the frame's time
+budget (:attr:`PosingSession.budget_s`) is spent, so the pose a drag produces does not depend on
+the frame rate.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -31,6 +41,13 @@ DEFAULT_DAMPING = 1e-3  # [m^2], the constant part of the DLS damping
 POSE_TOL = 1e-6  # [m] / [rad]: a settled pose meets every target this closely
 DAMPING_RANGE = (1e-7, 1.0)
 STEPS_RANGE = (1, 64)
+DEFAULT_BUDGET_S = 0.004  # [s] of IK per frame
+BUDGET_RANGE = (0.0005, 0.064)  # [s]
+MAX_FRAME_STEPS = 400  # IK steps in one frame at most, whatever the clock says
+STEP_TOL = 1e-9  # [rad] / [m]: a step moving no q entry by more than this has converged
+POSTURE_WEIGHT = 1e-2  # times each joint's stiffness: the pull toward the drag's start pose
+
+OrientTask = armik.Orient | armik.Aim
 
 
 class Mode(Enum):
@@ -50,6 +67,7 @@ class Snapshot:
 
     q: tuple[float, ...]
     pins: tuple[armik.Pin, ...]
+    orients: tuple[OrientTask, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -70,6 +88,8 @@ class Drag:
     plane_point: np.ndarray
     normal: np.ndarray
     offset: np.ndarray
+    temporary: bool = False  # a direct drag's pin: removed on release unless kept
+    q_start: np.ndarray | None = None  # the pose when the drag began (the posture's reference)
 
 
 def ray_plane(
@@ -109,6 +129,7 @@ class PosingSession:
         index: int = 0,
         damping: float = DEFAULT_DAMPING,
         steps_per_frame: int = 1,
+        budget_s: float = DEFAULT_BUDGET_S,
         history_limit: int = 200,
     ) -> None:
         if not models:
@@ -117,6 +138,10 @@ class PosingSession:
         self.mode = Mode.FK
         self.damping = float(damping)
         self.steps_per_frame = int(steps_per_frame)
+        self.budget_s = float(budget_s)
+        self.posture_weight = POSTURE_WEIGHT
+        self.last_steps = 0  # IK steps run in the last frame
+        self.converged = True  # the last frame's IK converged (or there was nothing to do)
         self.history: History[Snapshot] = History(history_limit)
         self._set_model_state(index)
 
@@ -143,6 +168,9 @@ class PosingSession:
         self._poses_key: bytes | None = None  # the q of the cached poses (this model's)
         self._poses: dict[str, np.ndarray] = {}
         self.pins: list[armik.Pin] = []
+        self.orients: list[OrientTask] = []  # Orient / Aim tasks on pinned links
+        self._settled: bytes | None = None  # the (q, tasks) key the IK last converged at
+        self._last_key: bytes | None = None  # the (q, tasks) key at the end of the last frame
         self.selected_pin: int | None = None
         self.selected_link: str | None = None
         self.selected: int = 0  # position in self.entries
@@ -168,11 +196,12 @@ class PosingSession:
     # ------------------------------------------------------------------ undo
     def snapshot(self) -> Snapshot:
         """The pose and pins now, as an immutable undo state."""
-        return Snapshot(tuple(float(v) for v in self.q), tuple(self.pins))
+        return Snapshot(tuple(float(v) for v in self.q), tuple(self.pins), tuple(self.orients))
 
     def _restore(self, s: Snapshot) -> None:
         self.q = np.asarray(s.q, dtype=np.float64)
         self.pins = list(s.pins)
+        self.orients = list(s.orients)
         self.drag = None
         if self.selected_pin is not None and self.selected_pin >= len(self.pins):
             self.selected_pin = None
@@ -228,6 +257,7 @@ class PosingSession:
             self._checkpoint(key)
             self.q = self.q.copy()
             self.q[e.index] = v
+            self.retarget()
         return v
 
     def nudge(self, direction: int, *, fine: bool = False) -> float | None:
@@ -248,6 +278,7 @@ class PosingSession:
             self.history.close()
             self._checkpoint()
         self.q = project(self.entries, arr)
+        self.retarget()
 
     def rest(self) -> None:
         """Put the model in its rest pose (one undo step)."""
@@ -301,27 +332,171 @@ class PosingSession:
         return self.selected_pin
 
     def remove_pin(self, index: int | None = None) -> bool:
-        """Remove pin ``index`` (default: the selected one). False if there is none."""
+        """Remove pin ``index`` (default: the selected one), and the orientation task of its
+        link when no other pin is left on that link. False if there is none."""
         i = self.selected_pin if index is None else index
         if i is None or not 0 <= i < len(self.pins):
             return False
         self.history.close()
         self._checkpoint()
-        del self.pins[i]
-        self.drag = None
-        self.selected_pin = None if not self.pins else min(i, len(self.pins) - 1)
+        self._drop_pin(i)
         return True
 
+    def _drop_pin(self, i: int) -> None:
+        link = self.pins[i].link
+        del self.pins[i]
+        if not any(p.link == link for p in self.pins):
+            self.orients = [o for o in self.orients if o.link != link]
+        self.drag = None
+        self.selected_pin = None if not self.pins else min(i, len(self.pins) - 1)
+
     def clear_pins(self) -> bool:
-        """Remove every pin (one undo step); False if there was none."""
-        if not self.pins:
+        """Remove every pin and orientation task (one undo step); False if there was none."""
+        if not self.pins and not self.orients:
             return False
         self.history.close()
         self._checkpoint()
         self.pins = []
+        self.orients = []
         self.selected_pin = None
         self.drag = None
         return True
+
+    # ------------------------------------------------------------------ orientation
+    def link_rotation(self, link: str) -> np.ndarray:
+        """World rotation (3x3) of ``link``'s frame at this pose."""
+        return np.array(self.poses()[link][:3, :3])
+
+    def orient_index(self, link: str) -> int | None:
+        """Position in :attr:`orients` of ``link``'s orientation task, or None."""
+        return next((k for k, o in enumerate(self.orients) if o.link == link), None)
+
+    def _pin_on(self, link: str) -> None:
+        """Make sure ``link`` has a pin (at the last pick if it is on that link, else at its
+        origin); no undo checkpoint (the caller took one)."""
+        if any(p.link == link for p in self.pins):
+            return
+        point = (
+            self.pick.point_link
+            if self.pick is not None and self.pick.link == link
+            else (0.0, 0.0, 0.0)
+        )
+        self.pins.append(armik.Pin(link, point, _vec(self.point_world(link, point))))
+        self.selected_pin = len(self.pins) - 1
+
+    def _set_orient(self, task: OrientTask) -> int:
+        k = self.orient_index(task.link)
+        if k is None:
+            self.orients.append(task)
+            return len(self.orients) - 1
+        self.orients[k] = task
+        return k
+
+    def _picked_link(self, what: str) -> str:
+        if self.pick is None:
+            raise ArmikError(f"no link picked: left-click a link first, then press {what}")
+        return self.pick.link
+
+    def add_orient(self, link: str | None = None) -> int:
+        """Hold ``link``'s (default: the picked link's) orientation where it is now
+        (:class:`armik.Orient`), and its point with a pin if it has none. Returns the index
+        in :attr:`orients`; one undo step."""
+        link = self._picked_link("L") if link is None else link
+        self.history.close()
+        self._checkpoint()
+        self._pin_on(link)
+        return self._set_orient(armik.Orient(link, self.link_rotation(link)))
+
+    def aim_axis(self, link: str, point_link: Any = None) -> np.ndarray:
+        """The link-frame axis an aim on ``link`` holds: the direction of the bone into the
+        link (from its parent link's origin to its own: a gripper's approach, a hand's
+        pointing), else the direction to ``point_link`` [m], else the link axis closest to
+        the vertical. A unit vector."""
+        poses = self.poses()
+        T = poses[link]
+        joint = next((j for j in self.model.joints if j.child == link), None)
+        candidates = []
+        if joint is not None:
+            candidates.append(T[:3, :3].T @ (T[:3, 3] - poses[joint.parent][:3, 3]))
+        if point_link is not None:
+            candidates.append(np.asarray(point_link, np.float64))
+        for v in candidates:
+            n = float(np.linalg.norm(v))
+            if n > 1e-6:
+                return np.asarray(v / n, dtype=np.float64)
+        k = int(np.argmax(np.abs(T[2, :3])))  # the world z component of each link axis
+        return np.eye(3)[k]
+
+    def add_aim(
+        self, link: str | None = None, axis: Any = None, direction: Any = None
+    ) -> int:
+        """Keep one axis of ``link`` (default: the picked link; axis: :meth:`aim_axis` of the
+        picked point) pointing along ``direction`` (default: where it points now), free to
+        turn about it (:class:`armik.Aim`); pins the point too if the link has no pin. Returns
+        the index in :attr:`orients`; one undo step."""
+        if link is None:
+            link = self._picked_link("A")
+            if axis is None:
+                axis = self.aim_axis(link, self.pick.point_link if self.pick else None)
+        if axis is None:
+            axis = self.aim_axis(link)
+        a = np.asarray(axis, np.float64)
+        d = self.link_rotation(link) @ a if direction is None else np.asarray(direction, float)
+        self.history.close()
+        self._checkpoint()
+        self._pin_on(link)
+        return self._set_orient(armik.Aim(link, a, d))
+
+    def turn_orient(self, index: int, rotation: Any, *, start: OrientTask | None = None,
+                    key: Any = None) -> OrientTask:
+        """Turn orientation task ``index``'s target by the world rotation ``rotation`` (3x3),
+        applied to ``start`` (default: the task as it is); ``key`` makes a continuous turn one
+        undo step. Returns the new task."""
+        R = np.asarray(rotation, np.float64)
+        base = self.orients[index] if start is None else start
+        self._checkpoint(key)
+        if isinstance(base, armik.Aim):
+            task: OrientTask = armik.Aim(base.link, base.axis, R @ np.asarray(base.direction),
+                                         base.weight)
+        else:
+            task = armik.Orient(base.link, R @ base.rotation, base.weight)
+        self.orients[index] = task
+        return task
+
+    def orient_errors(self) -> np.ndarray:
+        """The angle [rad] between each orientation task's target and its link now."""
+        out = []
+        for o in self.orients:
+            R = self.link_rotation(o.link)
+            if isinstance(o, armik.Aim):
+                u = R @ np.asarray(o.axis)
+                c = float(np.clip(u @ np.asarray(o.direction), -1.0, 1.0))
+                out.append(math.acos(c))
+            else:
+                c = float(np.clip((np.trace(o.rotation @ R.T) - 1.0) / 2.0, -1.0, 1.0))
+                out.append(math.acos(c))
+        return np.asarray(out, dtype=np.float64)
+
+    # ------------------------------------------------------------------ the pin rule
+    def retarget(self) -> None:
+        """Move every pin's target to where its point is now and every orientation target to
+        its link's orientation now (the pose was changed by something other than the IK: an
+        FK edit, R, a clip); nothing for the IK to undo. No undo step of its own."""
+        if not self.pins and not self.orients:
+            return
+        self.pins = [
+            armik.Pin(p.link, p.point, _vec(self.point_world(p.link, p.point)), p.weight)
+            for p in self.pins
+        ]
+        new: list[OrientTask] = []
+        for o in self.orients:
+            R = self.link_rotation(o.link)
+            if isinstance(o, armik.Aim):
+                new.append(armik.Aim(o.link, o.axis, R @ np.asarray(o.axis), o.weight))
+            else:
+                new.append(armik.Orient(o.link, R, o.weight))
+        self.orients = new
+        self.drag = None
 
     def pin_points_world(self) -> np.ndarray:
         """Where each pinned point is now (N x 3) [m]."""
@@ -345,7 +520,14 @@ class PosingSession:
     # ------------------------------------------------------------------ dragging
     def begin_drag(self, index: int, normal: Any, grab_world: Any = None) -> Drag:
         """Start moving pin ``index``'s target in the plane through it with ``normal`` (the
-        camera's view direction). ``grab_world`` is where the cursor ray met that plane."""
+        camera's view direction, or a planar chain's plane normal). ``grab_world`` is where
+        the cursor ray met that plane."""
+        self.history.close()
+        self._checkpoint(("drag", index))
+        return self._start_drag(index, normal, grab_world, temporary=False)
+
+    def _start_drag(self, index: int, normal: Any, grab_world: Any, *, temporary: bool
+                    ) -> Drag:
         pin = self.pins[index]
         target = np.asarray(pin.target, np.float64)
         n = np.asarray(normal, np.float64)
@@ -353,11 +535,19 @@ class PosingSession:
         grab = target if grab_world is None else np.asarray(grab_world, np.float64)
         offset = target - grab
         offset = offset - (offset @ n) * n
-        self.history.close()
-        self._checkpoint(("drag", index))
         self.selected_pin = index
-        self.drag = Drag(index, target.copy(), n, offset)
+        self.drag = Drag(index, target.copy(), n, offset, temporary, self.q.copy())
         return self.drag
+
+    def begin_direct_drag(self, link: str, point_link: Any, normal: Any) -> Drag:
+        """Press on a link in IK mode: a temporary pin at ``point_link`` (link frame [m])
+        follows the cursor in the plane through it with ``normal`` until :meth:`end_drag`
+        (which removes it, or keeps it as a pin). The whole drag is one undo step."""
+        self.history.close()
+        self._checkpoint(("direct", link))
+        p = _vec(point_link)
+        self.pins.append(armik.Pin(link, p, _vec(self.point_world(link, p))))
+        return self._start_drag(len(self.pins) - 1, normal, None, temporary=True)
 
     def drag_ray(self, origin: Any, direction: Any) -> np.ndarray | None:
         """Move the dragged pin's target to where the cursor ray meets the drag plane."""
@@ -374,9 +564,14 @@ class PosingSession:
         self.pins[d.pin] = armik.Pin(pin.link, pin.point, target, pin.weight)
         return target
 
-    def end_drag(self) -> None:
-        """End the drag in progress; the whole drag is one undo step."""
+    def end_drag(self, *, keep: bool = False) -> None:
+        """End the drag in progress; the whole drag is one undo step. A direct drag's
+        temporary pin goes away unless ``keep`` (Shift held), which makes it a pin."""
+        d = self.drag
         self.drag = None
+        if d is not None and d.temporary and not keep and d.pin < len(self.pins):
+            self._drop_pin(d.pin)
+            self.selected_pin = None
         self.history.close()
 
     # ------------------------------------------------------------------ IK
@@ -402,13 +597,72 @@ class PosingSession:
         self.q = np.asarray(res.q, dtype=np.float64)
         return res
 
-    def step(self) -> int:
-        """One frame of IK: ``steps_per_frame`` damped least-squares steps on all pins, in IK
-        mode and with at least one pin. Returns the number of steps run."""
-        if self.mode is not Mode.IK or not self.pins:
+    def change_budget(self, factor: float) -> float:
+        """Multiply the IK time budget per frame by ``factor`` (within BUDGET_RANGE); returns
+        the new budget [s]."""
+        lo, hi = BUDGET_RANGE
+        self.budget_s = min(hi, max(lo, self.budget_s * factor))
+        return self.budget_s
+
+    def tasks(self) -> list[Any]:
+        """The IK tasks of a frame: every pin, then every orientation task."""
+        return [*self.pins, *self.orients]
+
+    def _task_key(self) -> bytes:
+        parts = [self.q.tobytes()]
+        for p in self.pins:
+            parts.append(np.asarray([*p.point, *p.target, p.weight]).tobytes())
+        for o in self.orients:
+            v = o.direction if isinstance(o, armik.Aim) else o.rotation.ravel()
+            parts.append(o.link.encode() + np.asarray(v, np.float64).tobytes())
+        return b"|".join(parts)
+
+    def step(self, clock: Callable[[], float] | None = None) -> int:
+        """One frame of IK, in IK mode with at least one pin or orientation task. With
+        ``clock`` (the caller's, [s]): damped least-squares steps until a step moves no q
+        entry by more than STEP_TOL (converged, or settled at the closest reachable point) or
+        :attr:`budget_s` has passed on ``clock`` (at most MAX_FRAME_STEPS); a pose that has
+        converged for unchanged tasks is not stepped again. Without ``clock``:
+        ``steps_per_frame`` steps. Returns the number of steps run."""
+        self.last_steps = 0
+        if self.mode is not Mode.IK or not (self.pins or self.orients):
+            self.converged = True
             return 0
+        tasks = self.tasks()
         q = self.q
-        for _ in range(self.steps_per_frame):
-            q = armik.ik_step(self.model, self.pins, q, damping=self.damping)
-        self.q = np.asarray(q, dtype=np.float64)
-        return self.steps_per_frame
+        if clock is None:
+            for _ in range(self.steps_per_frame):
+                q = armik.ik_step(self.model, tasks, q, damping=self.damping)
+            self.q = np.asarray(q, dtype=np.float64)
+            self.last_steps = self.steps_per_frame
+            return self.steps_per_frame
+        if self._settled is not None and self._settled == self._task_key():
+            self.converged = True
+            return 0
+        t0 = clock()
+        n = 0
+        self.converged = False
+        if self.posture_weight > 0.0 and self._task_key() != self._last_key:
+            # the user moved something: one step that also pulls toward the pose the drag
+            # began at (stiff joints most), so a long drag does not wander into a bow; the
+            # target tasks alone then converge exactly
+            ref = self.drag.q_start if self.drag and self.drag.q_start is not None else q
+            posture = armik.Posture(ref, self.posture_weight * self.model.stiffness)
+            q = np.asarray(armik.ik_step(self.model, [*tasks, posture], q,
+                                         damping=self.damping))
+            n += 1
+        while n < MAX_FRAME_STEPS:
+            qn = np.asarray(armik.ik_step(self.model, tasks, q, damping=self.damping))
+            n += 1
+            moved = float(np.max(np.abs(qn - q))) if len(qn) else 0.0
+            q = qn
+            if moved <= STEP_TOL:
+                self.converged = True
+                break
+            if clock() - t0 >= self.budget_s:
+                break
+        self.q = q
+        self.last_steps = n
+        self._last_key = self._task_key()
+        self._settled = self._last_key if self.converged else None
+        return n
