@@ -68,19 +68,28 @@ def _link_action(app: Any, action: Action) -> bool:
 
 
 def _remove_pin(app: Any) -> None:
-    from armik.viewer.picking import pick_point
+    from armik.viewer.pointer import remove_pin_under
 
-    s = app.session
-    x, y = app.mouse_pos[0] + 0.5, app.mouse_pos[1] + 0.5
-    targets = [p.target for p in s.pins]
-    points = list(s.pin_points_world())
-    i = pick_point(targets + points, x, y, app.camera, app.size)
-    if i is not None:
-        i %= len(s.pins)
-    if s.remove_pin(i):
-        app.ctx.notify(f"pin removed ({len(s.pins)} left)")
+    if remove_pin_under(app):
+        app.ctx.notify(f"pin removed ({len(app.session.pins)} left)")
     else:
         app.ctx.notify("no pin under the cursor or selected")
+
+
+def _orient_action(app: Any, action: Action) -> None:
+    s, ctx = app.session, app.ctx
+    if s.pick is None:
+        key = "L" if action is Action.PIN_ORIENTATION else "A"
+        ctx.notify(f"left-click a link first, then press {key}")
+        return
+    if action is Action.PIN_ORIENTATION:
+        s.add_orient()
+        what = "orientation"
+    else:
+        k = s.add_aim()
+        what = f"axis {tuple(round(float(v), 2) for v in s.orients[k].axis)}"
+    hint = "" if s.mode is Mode.IK else "; Space switches to IK"
+    ctx.notify(f"{s.pick.link}: {what} pinned (drag a ring to turn it){hint}")
 
 
 def handle_action(app: Any, action: Action) -> None:
@@ -124,6 +133,8 @@ def handle_action(app: Any, action: Action) -> None:
             s.add_pin()
             hint = "" if s.mode is Mode.IK else "; Space switches to IK"
             ctx.notify(f"pin {len(s.pins)} on {s.pins[-1].link}{hint}")
+    elif action in (Action.PIN_ORIENTATION, Action.PIN_AIM):
+        _orient_action(app, action)
     elif action is Action.REMOVE_PIN:
         _remove_pin(app)
     elif action is Action.CLEAR_PINS:
@@ -152,10 +163,10 @@ def handle_action(app: Any, action: Action) -> None:
         ctx.notify(f"damping {s.scale_damping(DAMPING_FACTOR):.2g}")
     elif action is Action.DAMPING_DOWN:
         ctx.notify(f"damping {s.scale_damping(1.0 / DAMPING_FACTOR):.2g}")
-    elif action is Action.IK_STEPS_UP:
-        ctx.notify(f"IK steps/frame {s.change_steps(+1)}")
-    elif action is Action.IK_STEPS_DOWN:
-        ctx.notify(f"IK steps/frame {s.change_steps(-1)}")
+    elif action is Action.IK_BUDGET_UP:
+        ctx.notify(f"IK budget {1e3 * s.change_budget(2.0):.3g} ms/frame")
+    elif action is Action.IK_BUDGET_DOWN:
+        ctx.notify(f"IK budget {1e3 * s.change_budget(0.5):.3g} ms/frame")
     elif action is Action.TOGGLE_AXES:
         app.show_axes = not app.show_axes
     elif action in _LINK_ACTIONS and _link_action(app, action):

@@ -17,18 +17,19 @@ from typing import Any
 
 import numpy as np
 
+import armik
 from armik.control.session import Mode, PosingSession
 from armik.errors import ArmikError
 from armik.viewer.camera import Camera
 from armik.viewer.extension import ViewerContext
 from armik.viewer.input import (
     Action,
-    Gesture,
     translate,
     translate_pointer,
 )
 from armik.viewer.messages import MESSAGE_ROOM, ShownLine
 from armik.viewer.messages import layout as message_layout
+from armik.viewer.pointer import PointerState
 from armik.viewer.views import (
     Layout,
     default_view,
@@ -110,10 +111,7 @@ class ViewerApp:
         self.ui: Any = None
         self.fps = 0.0
         self.frames = 0
-        self.mouse_pos = (self.size[0] // 2, self.size[1] // 2)
-        self.gesture: Gesture | None = None
-        self.hover_link: str | None = None
-        self.hover_dirty = False
+        self.pointer = PointerState(pos=(self.size[0] // 2, self.size[1] // 2))
         self._screenshot_requested = False
         self._last_sent: np.ndarray | None = None
         self._last_link_message = ""
@@ -124,6 +122,7 @@ class ViewerApp:
         self._auto_frames = 0  # frames left in which the default view follows the layout
         self._framed: tuple[Any, tuple[Camera, np.ndarray]] | None = None  # (model, framing)
         self.ctx = ViewerContext(session=self.session, camera=Camera(), link=link)
+        self._drawn: tuple[Camera, tuple[int, int], dict[str, np.ndarray]] | None = None
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> ViewerApp:
@@ -197,7 +196,7 @@ class ViewerApp:
         self.floor = Floor.for_model(model)
         self.pick_scene = PickScene.from_links(model.links)
         self.reset_view()
-        self.hover_link = None
+        self.pointer = PointerState(pos=self.pointer.pos)
         pygame.display.set_caption(self.title)
         if notify_extensions:
             for ext in self.extensions:
@@ -338,7 +337,7 @@ class ViewerApp:
 
         s = self.session
         t = self.clock()
-        s.step()
+        s.step(self.clock)
         times.ik = self.clock() - t
         self._exchange_with_link()
         for ext in self.extensions:
@@ -349,7 +348,8 @@ class ViewerApp:
             show_model=self.ctx.show_model,
             axes=self.show_axes,
             selected_link=s.selected_link,
-            hover_link=self.hover_link if self.hover_link != s.selected_link else None,
+            hover_link=(self.pointer.hover_link
+                        if self.pointer.hover_link != s.selected_link else None),
             selected_pin=s.selected_pin,
             ghost_q=self.ctx.ghost_q,
             limit_entry=s.selected_entry() if s.mode is Mode.FK else None,
@@ -361,12 +361,15 @@ class ViewerApp:
             self.camera,
             self.size,
             floor=self.floor,
-            pins=s.pins,
             options=opts,
             poses=s.poses(),
         )
         for ext in self.extensions:
             ext.draw_scene(self.ctx)
+        from armik.viewer.overlay import draw_overlay
+
+        draw_overlay(self.renderer, s, self.camera, self.size, self.pointer)  # on top of all
+        self._drawn = (self.camera, self.size, s.poses())
         self.renderer.end_scene()  # resolve the multisampled scene; the UI goes on top
         times.render = self.clock() - t
 
@@ -527,20 +530,48 @@ class ViewerApp:
         self._screenshot_requested = True
 
     def state_report(self) -> dict[str, Any]:
-        """The session and view state as plain data (for end-to-end tests and bug reports)."""
-        s, c = self.session, self.camera
+        """The session and view state as plain data: the ``--report`` format, a stable
+        interface documented in docs/viewer.md ("The report"). ``camera.view`` and
+        ``camera.projection`` are the 4x4 matrices (row-major lists) of the last frame drawn;
+        ``links_px`` the window pixel [x, y] (top-left origin) of every link frame's origin in
+        that frame."""
+        s = self.session
+        c, size, poses = self._drawn if self._drawn is not None else (
+            self.camera, self.size, s.poses())
+        errors = s.pin_errors()
+        o_errors = s.orient_errors()
+        links_px = {}
+        for name in s.model.link_names:
+            x, y, _depth = c.project(poses[name][:3, 3], size)
+            links_px[name] = [float(x), float(y)]
+        orients = []
+        for o, err in zip(s.orients, o_errors):
+            row: dict[str, Any] = {"kind": o.kind, "link": o.link, "error": float(err)}
+            if isinstance(o, armik.Aim):
+                row["axis"], row["direction"] = list(o.axis), list(o.direction)
+            else:
+                row["rotation"] = np.asarray(o.rotation).tolist()
+            orients.append(row)
         return {
             "model": s.model.name,
             "mode": s.mode.value,
+            "q_names": list(s.model.q_names),
             "q": [float(v) for v in s.q],
-            "pins": [{"link": p.link, "point": p.point, "target": p.target} for p in s.pins],
+            "pins": [{"link": p.link, "point": list(p.point), "target": list(p.target),
+                      "error": float(e)} for p, e in zip(s.pins, errors)],
+            "orients": orients,
             "selected_link": s.selected_link,
             "camera": {
+                "view": c.view_matrix().tolist(),
+                "projection": c.projection_matrix(size[0] / size[1]).tolist(),
                 "yaw": c.yaw,
                 "pitch": c.pitch,
                 "distance": c.distance,
                 "target": list(c.target),
             },
+            "window": [int(size[0]), int(size[1])],
+            "links_px": links_px,
+            "ik_budget_s": s.budget_s,
             "frames": self.frames,
             "fps": self.fps,
             "size": list(self.size),

@@ -1,7 +1,8 @@
 """Heads-up text: what the HUD says (pure formatting) and drawing it (pygame.font -> GL).
 
 :func:`hud_lines` turns a session's state into the HUD's lines (mode, model, pins and IK
-residual [m], damping, steps per frame, FPS, selection and its value). :class:`TextOverlay`
+residual [m], damping, the IK time budget per frame and the steps it ran, FPS, selection and
+its value). :class:`TextOverlay`
 draws lines of text into the current GL frame with ``glWindowPos2i`` + ``glDrawPixels``; each
 distinct block of text is rendered once and cached.
 """
@@ -30,7 +31,13 @@ def hud_lines(session: Any, fps: float | None = None) -> list[str]:
     lines = [head + (f"  |  {fps:.0f} FPS" if fps is not None else "")]
     n = len(s.pins)
     pins = f"pins {n}  residual {s.residual():.4f} m" if n else "pins 0"
-    lines.append(f"{pins}  |  damping {s.damping:.2g}  |  IK steps/frame {s.steps_per_frame}")
+    if getattr(s, "orients", None):
+        worst = math.degrees(float(s.orient_errors().max()))
+        pins += f"  orient {len(s.orients)} ({worst:.1f} deg)"
+    ik = f"IK {1e3 * s.budget_s:.3g} ms/frame"
+    if s.mode.value == "ik" and (n or getattr(s, "orients", None)):
+        ik += f" ({s.last_steps} steps{', converged' if s.converged else ''})"
+    lines.append(f"{pins}  |  damping {s.damping:.2g}  |  {ik}")
     sel = []
     entry = s.selected_entry()
     if entry is not None:

@@ -7,8 +7,10 @@ from :data:`KEYMAP` and :data:`MOUSE_HELP`, so it always lists every binding.
 
 Mouse scheme (one, documented in the help overlay):
 
-* left click picks a link (in IK mode: the point a pin will be added at with P); left-drag on a
-  pin moves its target in the plane facing the camera,
+* left click picks a link (in IK mode: the point a pin will be added at with P);
+* in IK mode, left-drag on a link moves the pressed point (a temporary pin, kept with Shift),
+  on a pin moves its target, on a rotation ring turns the orientation target (Shift: 15 deg
+  steps); drags move in the plane facing the camera, or in a planar chain's own plane,
 * right-drag orbits, middle-drag or Shift+right-drag pans, the wheel zooms.
 """
 
@@ -42,6 +44,8 @@ class Action(Enum):
     JOINT_INC_FINE = "increase selected joint (fine)"
     JOINT_DEC_FINE = "decrease selected joint (fine)"
     ADD_PIN = "add an IK pin at the picked point"
+    PIN_ORIENTATION = "pin the picked link's orientation too (Orient)"
+    PIN_AIM = "pin one axis of the picked link (Aim: along the bone into it)"
     REMOVE_PIN = "remove the pin under the cursor (or the selected pin)"
     CLEAR_PINS = "clear all pins"
     REST_POSE = "reset pose to rest"
@@ -54,8 +58,8 @@ class Action(Enum):
     RESET_VIEW = "reset the view"
     DAMPING_UP = "IK damping x2"
     DAMPING_DOWN = "IK damping /2"
-    IK_STEPS_UP = "more IK steps per frame"
-    IK_STEPS_DOWN = "fewer IK steps per frame"
+    IK_BUDGET_UP = "IK time budget per frame x2"
+    IK_BUDGET_DOWN = "IK time budget per frame /2"
     TOGGLE_AXES = "show / hide joint axes"
     # animation (armik.anim's viewer extension)
     ADD_KEYFRAME = "add keyframe at playhead (follow mode: from the servos)"
@@ -155,6 +159,8 @@ KEYMAP: tuple[Binding, ...] = (
     _b(pygame.K_DOWN, A.JOINT_DEC_FINE, "Shift+Down", _S),
     _b(pygame.K_LEFTBRACKET, A.JOINT_DEC_FINE, "Shift+[", _S),
     _b(pygame.K_p, A.ADD_PIN, "P"),
+    _b(pygame.K_l, A.PIN_ORIENTATION, "L"),
+    _b(pygame.K_a, A.PIN_AIM, "A"),
     _b(pygame.K_x, A.REMOVE_PIN, "X"),
     _b(pygame.K_DELETE, A.REMOVE_PIN, "Delete"),
     _b(pygame.K_c, A.CLEAR_PINS, "C"),
@@ -175,8 +181,8 @@ KEYMAP: tuple[Binding, ...] = (
     _b(pygame.K_KP_PLUS, A.DAMPING_UP, "keypad +"),
     _b(pygame.K_MINUS, A.DAMPING_DOWN, "-"),
     _b(pygame.K_KP_MINUS, A.DAMPING_DOWN, "keypad -"),
-    _b(pygame.K_PAGEUP, A.IK_STEPS_UP, "PageUp"),
-    _b(pygame.K_PAGEDOWN, A.IK_STEPS_DOWN, "PageDown"),
+    _b(pygame.K_PAGEUP, A.IK_BUDGET_UP, "PageUp"),
+    _b(pygame.K_PAGEDOWN, A.IK_BUDGET_DOWN, "PageDown"),
     _b(pygame.K_j, A.TOGGLE_AXES, "J"),
     # animation
     _b(pygame.K_k, A.ADD_KEYFRAME, "K"),
@@ -282,7 +288,7 @@ def translate_pointer(event: pygame.event.Event, mods: int | Mod = 0) -> Pointer
 class Gesture(Enum):
     """What a mouse drag does, by button (the camera scheme lives here, in one place)."""
 
-    PICK = auto()  # left: pick a link / drag a pin
+    PICK = auto()  # left: pick a link / drag a link, a pin or a ring
     ORBIT = auto()
     PAN = auto()
 
@@ -299,7 +305,9 @@ def gesture_for(button: Button, mods: Mod) -> Gesture:
 
 MOUSE_HELP: tuple[tuple[str, str], ...] = (
     ("Left click", "pick a link (IK: the point P pins)"),
+    ("Left drag on link", "IK: drag that point (Shift: keep it pinned)"),
     ("Left drag on pin", "move the pin's target (view plane)"),
+    ("Left drag on ring", "turn the orientation target (Shift: 15 deg steps)"),
     ("Right drag", "orbit"),
     ("Middle / Shift+Right drag", "pan"),
     ("Wheel", "zoom"),
@@ -315,7 +323,8 @@ _MERGED: tuple[tuple[str, str, tuple[Action, ...]], ...] = (
     ),
     ("Ctrl+Z / Ctrl+Y", "undo / redo pose and pin edits", (A.UNDO, A.REDO)),
     ("+ / -", "IK damping x2 / /2", (A.DAMPING_UP, A.DAMPING_DOWN)),
-    ("PageUp / PageDown", "IK steps per frame +1 / -1", (A.IK_STEPS_UP, A.IK_STEPS_DOWN)),
+    ("PageUp / PageDown", "IK time budget per frame x2 / /2",
+     (A.IK_BUDGET_UP, A.IK_BUDGET_DOWN)),
     ("K / Shift+K", "add / delete keyframe at playhead", (A.ADD_KEYFRAME, A.DELETE_KEYFRAME)),
     (
         ", / .",

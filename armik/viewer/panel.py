@@ -1,5 +1,5 @@
 """The side panel (imgui): model menu, FK/IK mode, one slider per q entry within its limits
-(degrees for revolute and ball components, metres for prismatic), IK damping and steps, pins.
+(degrees for revolute and ball components, metres for prismatic), IK damping and time budget, pins.
 
 :func:`draw_panel` edits the session directly for continuous values (sliders) and returns the
 discrete :class:`~armik.viewer.input.Action` s the user clicked (model switch, mode, clear pins),
@@ -12,6 +12,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from armik.control.session import BUDGET_RANGE
 from armik.core.spec import JointKind
 from armik.viewer.input import MODEL_ACTIONS, Action
 
@@ -103,9 +104,13 @@ def draw_panel(
     if changed:
         session.damping = float(d)
     imgui.set_next_item_width(PANEL_WIDTH - 110)
-    changed, n = imgui.slider_int("steps/frame", session.steps_per_frame, 1, 64)
+    lo, hi = BUDGET_RANGE
+    changed, b = imgui.slider_float(
+        "ms/frame", 1e3 * session.budget_s, 1e3 * lo, 1e3 * hi, "%.2g",
+        imgui.SliderFlags_.logarithmic,
+    )
     if changed:
-        session.steps_per_frame = int(n)
+        session.budget_s = min(hi, max(lo, float(b) / 1e3))
     errors = session.pin_errors()
     for i, pin in enumerate(session.pins):
         col = SELECTED if i == session.selected_pin else DIM
@@ -116,7 +121,7 @@ def draw_panel(
     if session.pins and imgui.button("Clear pins (C)"):
         actions.append(Action.CLEAR_PINS)
     if not session.pins:
-        imgui.text_colored(imgui.ImVec4(*DIM), "IK: click a link, P pins it, drag the pin")
+        imgui.text_colored(imgui.ImVec4(*DIM), "IK: drag a link; Shift keeps the pin")
     if status:
         imgui.separator_text("status")
         for line in status:

@@ -141,15 +141,15 @@ def test_ik_drag_moves_the_tip_toward_the_cursor(app):
     # the target stays under the cursor ...
     gx, gy, _ = app.camera.project(np.array(s.pins[0].target), app.size)
     assert math.hypot(gx - goal[0], gy - goal[1]) < 1.0
-    # ... and the IK pulls the tip toward it, one step per frame
+    # ... and the IK puts the tip there within the frames of the drag (it iterates until
+    # converged or out of budget each frame), in the chain's own plane: on the cursor
     tip_px = [app.camera.project(s.pin_points_world()[0], app.size)[:2]]
     for _ in range(40):
         frames(app)
         tip_px.append(app.camera.project(s.pin_points_world()[0], app.size)[:2])
     d = [math.hypot(px - goal[0], py - goal[1]) for px, py in tip_px]
-    # (the view plane leaves the chain's plane, so the tip ends near, not exactly under, it)
-    assert d[-1] < 0.25 * 150.0, d
-    assert d[-1] <= d[0] + 1e-6
+    assert d[0] < 0.5 and d[-1] < 0.5, d
+    assert s.residual() < 1e-6
     mouse("up", goal)
     frames(app)
     assert s.drag is None
@@ -269,19 +269,19 @@ def test_pin_keys_remove_under_cursor_clear_damping_steps_and_frame(app):
     key(pygame.K_c)
     frames(app)
     assert s.pins == []
-    d0, n0 = s.damping, s.steps_per_frame
+    d0, b0 = s.damping, s.budget_s
     key(pygame.K_EQUALS, pygame.KMOD_LSHIFT)  # "+"
     key(pygame.K_PAGEUP)
     key(pygame.K_PAGEUP)
     frames(app)
-    assert s.damping == pytest.approx(2 * d0) and s.steps_per_frame == n0 + 2
+    assert s.damping == pytest.approx(2 * d0) and s.budget_s == pytest.approx(4 * b0)
     key(pygame.K_MINUS)
     key(pygame.K_MINUS)
     key(pygame.K_PAGEDOWN)
     frames(app)
-    assert s.damping == pytest.approx(d0 / 2) and s.steps_per_frame == n0 + 1
+    assert s.damping == pytest.approx(d0 / 2) and s.budget_s == pytest.approx(2 * b0)
     top, _ = app.hud_text()
-    assert f"pins 0  |  damping {d0 / 2:.2g}  |  IK steps/frame {n0 + 1}" == top[1]
+    assert f"pins 0  |  damping {d0 / 2:.2g}  |  IK {2e3 * b0:.3g} ms/frame" == top[1]
     # F frames the current pose: zoomed far out, F brings every link back into view
     app.camera = app.camera.zoom(-12)
     key(pygame.K_f)
