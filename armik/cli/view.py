@@ -42,7 +42,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--max-frames", type=int, default=None, help=argparse.SUPPRESS)
     # end-to-end tests: write the final session state as JSON when the window closes
-    p.add_argument("--report", default=None, help=argparse.SUPPRESS)
+    p.add_argument(
+        "--report", default=None, metavar="FILE",
+        help="on exit, write the session and view as JSON to FILE (model, q, pins, camera "
+        "matrices, window, links_px: each link origin's window pixel; see docs/viewer.md)",
+    )
     p.set_defaults(func=run)
 
 

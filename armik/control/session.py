@@ -17,7 +17,9 @@ frame keeps that pose instead of undoing the edit.
 Solving keeps up with the pointer: each frame (:meth:`PosingSession.step` with the caller's
 clock) iterates damped least-squares steps until the pose has converged or the frame's time
 budget (:attr:`PosingSession.budget_s`) is spent, so the pose a drag produces does not depend on
-the frame rate.
+the frame rate. On a model with stiff joints, after a change each step first pulls q toward the
+pose the drag began at (stiff joints most) until that pull and the tasks balance; the targets
+alone then converge exactly.
 """
 
 from __future__ import annotations
@@ -45,7 +47,10 @@ DEFAULT_BUDGET_S = 0.004  # [s] of IK per frame
 BUDGET_RANGE = (0.0005, 0.064)  # [s]
 MAX_FRAME_STEPS = 400  # IK steps in one frame at most, whatever the clock says
 STEP_TOL = 1e-9  # [rad] / [m]: a step moving no q entry by more than this has converged
-POSTURE_WEIGHT = 1e-2  # times each joint's stiffness: the pull toward the drag's start pose
+POSTURE_WEIGHT = 0.2  # per step, times stiffness / max stiffness: the pull toward the drag's
+#                       start pose while the user moves something (models with stiff joints)
+RELAX_TOL = 1e-4  # [rad] / [m]: the pull and the tasks have balanced when a step moves less
+RELAX_STEPS = 60  # steps with the pull after a change at most
 
 OrientTask = armik.Orient | armik.Aim
 
@@ -171,6 +176,9 @@ class PosingSession:
         self.orients: list[OrientTask] = []  # Orient / Aim tasks on pinned links
         self._settled: bytes | None = None  # the (q, tasks) key the IK last converged at
         self._last_key: bytes | None = None  # the (q, tasks) key at the end of the last frame
+        self._relaxing = False  # steps carry the posture pull (the user moved something)
+        self._relax_left = 0
+        self._reference: np.ndarray | None = None  # the pull's reference without a drag
         self.selected_pin: int | None = None
         self.selected_link: str | None = None
         self.selected: int = 0  # position in self.entries
@@ -604,6 +612,10 @@ class PosingSession:
         self.budget_s = min(hi, max(lo, self.budget_s * factor))
         return self.budget_s
 
+    def _relax_weights(self) -> np.ndarray:
+        stiff = np.asarray(self.model.stiffness, dtype=np.float64)
+        return stiff / max(float(stiff.max(initial=0.0)), 1e-12)
+
     def tasks(self) -> list[Any]:
         """The IK tasks of a frame: every pin, then every orientation task."""
         return [*self.pins, *self.orients]
@@ -642,22 +654,36 @@ class PosingSession:
         t0 = clock()
         n = 0
         self.converged = False
-        if self.posture_weight > 0.0 and self._task_key() != self._last_key:
-            # the user moved something: one step that also pulls toward the pose the drag
-            # began at (stiff joints most), so a long drag does not wander into a bow; the
-            # target tasks alone then converge exactly
-            ref = self.drag.q_start if self.drag and self.drag.q_start is not None else q
-            posture = armik.Posture(ref, self.posture_weight * self.model.stiffness)
-            q = np.asarray(armik.ik_step(self.model, [*tasks, posture], q,
-                                         damping=self.damping))
-            n += 1
+        if self._task_key() != self._last_key:  # the user moved something: relax again
+            self._relaxing = self.posture_weight > 0.0 and not self.model.uniform_stiffness
+            self._relax_left = RELAX_STEPS
+            if self._reference is None:
+                self._reference = q.copy()
+        dragged = self.drag is not None and self.drag.q_start is not None
+        ref = self.drag.q_start if dragged else self._reference  # type: ignore[union-attr]
+        ref = q if ref is None else ref
+        pull = self.posture_weight * self._relax_weights()
+        wraps = self.model.limits.wraps
         while n < MAX_FRAME_STEPS:
-            qn = np.asarray(armik.ik_step(self.model, tasks, q, damping=self.damping))
+            q_in = q
+            if self._relaxing:
+                # first a small pull toward the pose the drag began at, stiff joints most,
+                # so a long drag does not wander into a bow; once that balance has settled
+                # the target tasks alone converge exactly
+                d = ref - q
+                d[wraps] = np.mod(d[wraps] + math.pi, 2.0 * math.pi) - math.pi
+                q_in = q + pull * d
+            qn = np.asarray(armik.ik_step(self.model, tasks, q_in, damping=self.damping))
             n += 1
             moved = float(np.max(np.abs(qn - q))) if len(qn) else 0.0
             q = qn
-            if moved <= STEP_TOL:
+            if self._relaxing:
+                self._relax_left -= 1
+                if moved <= RELAX_TOL or self._relax_left <= 0:
+                    self._relaxing = False
+            elif moved <= STEP_TOL:
                 self.converged = True
+                self._reference = None
                 break
             if clock() - t0 >= self.budget_s:
                 break

@@ -60,9 +60,9 @@ def test_budget_bounds_the_steps_of_a_frame_on_the_injected_clock(humanoid):
     s.budget_s = 0.0035
     clock = FakeClock(0.001)  # each read: 1 ms later
     n = s.step(clock)
-    # the tasks changed: one step with the posture pull, then the clock is read after each
-    # step; the 4th read is 4 ms after t0, past the 3.5 ms budget
-    assert n == 1 + 4 and not s.converged and clock.reads == 1 + 4
+    # the clock is read at the start and after each step; the 4th step's read is 4 ms after
+    # t0, past the 3.5 ms budget
+    assert n == 4 and not s.converged and clock.reads == 1 + 4
     s.budget_s = 1e9  # a clock that never runs out: the step count caps the frame
     assert s.step(FakeClock(0.0)) <= MAX_FRAME_STEPS
     assert s.converged and s.residual() < 1e-6

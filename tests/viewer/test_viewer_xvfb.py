@@ -189,3 +189,136 @@ def test_keys_and_a_mouse_drag_reach_the_viewer(xserver, tmp_path):
     assert 0.7 < d_yaw < 1.2, d_yaw
     shot = Path(state["screenshot"])
     assert shot.parent == tmp_path and shot.stat().st_size > 10_000
+
+
+def _px(report, p_world):
+    """Window pixel (x, y), top-left origin, of a world point with the report's camera."""
+    V = np.array(report["camera"]["view"])
+    P = np.array(report["camera"]["projection"])
+    w, h = report["window"]
+    clip = P @ V @ np.append(np.asarray(p_world, dtype=np.float64), 1.0)
+    ndc = clip[:3] / clip[3]
+    return ((ndc[0] + 1.0) / 2.0 * w, (1.0 - ndc[1]) / 2.0 * h)
+
+
+def _ray(report, x, y):
+    """The world ray (origin, unit direction) through window pixel (x, y)."""
+    V = np.array(report["camera"]["view"])
+    P = np.array(report["camera"]["projection"])
+    w, h = report["window"]
+    inv = np.linalg.inv(P @ V)
+    ndc = np.array([2.0 * x / w - 1.0, 1.0 - 2.0 * y / h])
+    a = inv @ np.array([*ndc, -1.0, 1.0])
+    b = inv @ np.array([*ndc, 1.0, 1.0])
+    a, b = a[:3] / a[3], b[:3] / b[3]
+    return a, (b - a) / np.linalg.norm(b - a)
+
+
+def _centre(model, q, link):
+    """World centre of ``link``'s first primitive at pose ``q``."""
+    from armik.viewer.picking import geometry_transform
+
+    spec = next(k for k in model.links if k.name == link)
+    return (model.forward(q)[link] @ geometry_transform(spec.geometry[0]))[:3, 3]
+
+
+@pytest.mark.xvfb
+@pytest.mark.timeout(180)
+def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
+    """Issue 13's end-to-end target: pin both feet, direct-drag the right hand up and from side
+    to side (Shift at the release keeps its pin): the feet stay within 1 mm, the hand ends
+    within 5 mm of the cursor's view-plane point, the chest within 15 deg of upright. The
+    pixels come from a first run's --report (the default camera is deterministic)."""
+    env = xserver
+    model = armik.load_model("humanoid")
+    rest = model.rest_pose()
+    first = tmp_path / "first.json"
+    subprocess.run([sys.executable, "-m", "armik", "view", "humanoid", "--max-frames", "6",
+                    "--report", str(first)], env=env, cwd=ROOT, check=True, timeout=90,
+                   capture_output=True)
+    r1 = json.loads(first.read_text())
+    assert r1["model"] == "humanoid" and set(r1["links_px"]) == set(model.link_names)
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    report = tmp_path / "report.json"
+    view = subprocess.Popen(
+        [sys.executable, "-m", "armik", "view", "humanoid", "--report", str(report),
+         "--screenshot-dir", str(shots)],
+        env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+    def sync(frames=1):
+        """Wait until the viewer has handled every event sent so far (and drawn ``frames``
+        more frames): each F12 writes a screenshot at the end of the frame that handled it."""
+        for _ in range(frames):
+            n = len(list(shots.glob("*.png")))
+            xdo(env, "key", "F12")
+            deadline = time.monotonic() + 60
+            while len(list(shots.glob("*.png"))) <= n:
+                if view.poll() is not None:
+                    pytest.fail(f"the viewer exited: {view.stderr.read()}")
+                assert time.monotonic() < deadline, "no screenshot in 60 s"
+                time.sleep(0.05)
+
+    try:
+        wid = _window_id(env, "armik \u2014 humanoid")
+        assert wid is not None, view.stderr.read() if view.poll() is not None else "no window"
+        xdo(env, "windowfocus", "--sync", wid)
+        sync(2)
+        xdo(env, "key", "space")
+        for foot in ("foot_l", "foot_r"):
+            x, y = _px(r1, _centre(model, rest, foot))
+            xdo(env, "mousemove", "--window", wid, str(round(x)), str(round(y)))
+            sync()
+            xdo(env, "click", "1")
+            sync()
+            xdo(env, "key", "p")
+        hx, hy = (round(v) for v in _px(r1, _centre(model, rest, "hand_r")))
+        xdo(env, "mousemove", "--window", wid, str(hx), str(hy))
+        sync()
+        xdo(env, "mousedown", "1")
+        sync()
+        path = [(0, -6)] * 10 + [(5, 0)] * 6 + [(-5, 0)] * 12 + [(5, 0)] * 9
+        for dx, dy in path:  # up 60 px, then right, left and back to 15 px right of centre
+            xdo(env, "mousemove_relative", "--", str(dx), str(dy))
+            time.sleep(0.02)
+        sync(3)  # the cursor rests: a few frames of IK with the button held
+        xdo(env, "keydown", "shift")
+        sync()
+        xdo(env, "mouseup", "1")
+        sync()
+        xdo(env, "keyup", "shift")
+        sync()
+        xdo(env, "key", "q")
+        view.wait(timeout=30)
+    finally:
+        if view.poll() is None:
+            view.kill()
+            view.wait()
+    assert view.returncode == 0, view.stderr.read()
+    rep = json.loads(report.read_text())
+    assert rep["camera"]["view"] == r1["camera"]["view"]  # nothing moved the camera
+    assert [p["link"] for p in rep["pins"]] == ["foot_l", "foot_r", "hand_r"]
+    q = np.array(rep["q"])
+    got, at_rest = model.forward(q), model.forward(rest)
+    for pin in rep["pins"][:2]:  # the feet did not move
+        T0, T1 = at_rest[pin["link"]], got[pin["link"]]
+        p = np.array(pin["point"])
+        assert np.linalg.norm((T1[:3, :3] @ p + T1[:3, 3]) - (T0[:3, :3] @ p + T0[:3, 3])) < 1e-3
+    # the cursor's view-plane point: its ray meets the plane through the pressed point that
+    # faces the camera
+    hand = rep["pins"][2]
+    p_link = np.array(hand["point"])
+    pressed = at_rest["hand_r"][:3, :3] @ p_link + at_rest["hand_r"][:3, 3]
+    V = np.array(rep["camera"]["view"])
+    forward = -V[2, :3]
+    o, d = _ray(rep, hx + 15 + 0.5, hy - 60 + 0.5)
+    cursor = o + ((pressed - o) @ forward) / (d @ forward) * d
+    hand_now = got["hand_r"][:3, :3] @ p_link + got["hand_r"][:3, 3]
+    assert np.linalg.norm(hand_now - cursor) < 5e-3, (hand_now, cursor, hand)
+    assert np.linalg.norm(hand_now - pressed) > 0.2  # it did go up
+    R = got["chest"][:3, :3] @ at_rest["chest"][:3, :3].T
+    tilt = math.degrees(math.acos(min(1.0, (np.trace(R) - 1.0) / 2.0)))
+    assert tilt < 15.0, tilt
+    print(f"hand {1e3 * np.linalg.norm(hand_now - cursor):.3f} mm from the cursor point, "
+          f"moved {np.linalg.norm(hand_now - pressed):.3f} m; chest {tilt:.2f} deg")
