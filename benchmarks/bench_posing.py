@@ -14,7 +14,6 @@ tilt; steps and IK time per frame. Target: the two rates' rest distances within 
 other. (Measured: both 0.0000 mm at rest, 0.0000 mm apart; about a third of the wave frames
 lag by up to 7 cm at both rates alike: on the inward swing the frame-by-frame DLS stops in a
 local minimum that a full solve with restarts, ``armik pose``, gets out of.)
-tilt; steps and IK time per frame.
 """
 
 from __future__ import annotations
