@@ -133,3 +133,23 @@ def test_pick_ray_and_project_agree_with_a_vertical_lens_shift(sx, sy, px, py, y
     ndc = clip[:2] / clip[3]
     assert (ndc[0] + 1) * SIZE[0] / 2 == pytest.approx(px, abs=1e-5)
     assert (1 - ndc[1]) * SIZE[1] / 2 == pytest.approx(py, abs=1e-5)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_default_view_fills_at_least_half_of_the_free_area(name):
+    """Issue 13 item 4: what the default view frames (the model at rest and across its joint
+    range) spans at least half of the free area's width or height, and the rest pose itself
+    is no speck (at least 20 % one way)."""
+    model = armik.load_model(name)
+    layout = LAYOUTS["view"]
+    cam, area = default_view(model, SIZE, layout)
+    framed = np.concatenate([primitive_boxes(model, q) for q in sample_poses(model, 48)])
+    framed[..., 2] = np.maximum(framed[..., 2], _floor(model))  # as the framing clamps
+    r = screen_boxes(cam, framed, SIZE)
+    fill = max((r[:, 2].max() - r[:, 0].min()) / area.width,
+               (r[:, 3].max() - r[:, 1].min()) / area.height)
+    assert fill >= 0.5, fill
+    rest = _rects(cam, model, model.rest_pose())
+    fill_rest = max((rest[:, 2].max() - rest[:, 0].min()) / area.width,
+                    (rest[:, 3].max() - rest[:, 1].min()) / area.height)
+    assert fill_rest >= 0.2, fill_rest
