@@ -6,15 +6,39 @@ extensions; if none consumed one, the HUD says it is not available here.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 from armik.control.io import torque_refusal
 from armik.control.session import Mode
+from armik.core.tasks import Aim
 from armik.errors import ArmikError
 from armik.viewer.input import Action, model_index
-from armik.viewer.views import frame_in
+from armik.viewer.pointer import PointerHost
+from armik.viewer.views import Layout, frame_in
 
 DAMPING_FACTOR = 2.0
+
+
+class ActionHost(PointerHost, Protocol):
+    """What a key action may change in the viewer (the app implements it): what the pointer
+    sees, the view's flags, and the few operations that touch more than one piece of state."""
+
+    link: Any  # an ArmLink or None
+    show_help: bool
+    show_axes: bool
+    running: bool
+
+    def model_changed(self, *, notify_extensions: bool = True) -> None:
+        """After the session switched models."""
+
+    def layout(self) -> Layout:
+        """What covers the window."""
+
+    def reset_view(self) -> None:
+        """The default view of the model."""
+
+    def request_screenshot(self) -> None:
+        """Save a PNG of the next frame."""
 
 _NOT_HERE = {
     Action.ADD_KEYFRAME,
@@ -40,7 +64,7 @@ _NOT_HERE = {
 _LINK_ACTIONS = (Action.TOGGLE_TORQUE, Action.EMERGENCY_STOP, Action.TOGGLE_FOLLOW)
 
 
-def _link_action(app: Any, action: Action) -> bool:
+def _link_action(app: ActionHost, action: Action) -> bool:
     """T / E / G through the ArmLink given to the viewer (when no extension took them)."""
     link, s, ctx = app.link, app.session, app.ctx
     if link is None:
@@ -67,7 +91,7 @@ def _link_action(app: Any, action: Action) -> bool:
     return True
 
 
-def _remove_pin(app: Any) -> None:
+def _remove_pin(app: ActionHost) -> None:
     from armik.viewer.pointer import remove_pin_under
 
     if remove_pin_under(app):
@@ -76,7 +100,7 @@ def _remove_pin(app: Any) -> None:
         app.ctx.notify("no pin under the cursor or selected")
 
 
-def _orient_action(app: Any, action: Action) -> None:
+def _orient_action(app: ActionHost, action: Action) -> None:
     s, ctx = app.session, app.ctx
     if s.pick is None:
         key = "L" if action is Action.PIN_ORIENTATION else "A"
@@ -86,13 +110,14 @@ def _orient_action(app: Any, action: Action) -> None:
         s.add_orient()
         what = "orientation"
     else:
-        k = s.add_aim()
-        what = f"axis {tuple(round(float(v), 2) for v in s.orients[k].axis)}"
+        aim = s.orients[s.add_aim()]
+        axis = aim.axis if isinstance(aim, Aim) else (0.0, 0.0, 0.0)
+        what = f"axis {tuple(round(float(v), 2) for v in axis)}"
     hint = "" if s.mode is Mode.IK else "; Space switches to IK"
     ctx.notify(f"{s.pick.link}: {what} pinned (drag a ring to turn it){hint}")
 
 
-def handle_action(app: Any, action: Action) -> None:
+def handle_action(app: ActionHost, action: Action) -> None:
     """Carry out a key ``action`` on the app's session and view (the viewer's own handler, after the
     extensions declined it)."""
     s, ctx = app.session, app.ctx
@@ -106,7 +131,7 @@ def handle_action(app: Any, action: Action) -> None:
             ctx.notify(f"cannot load model {idx + 1}: {err}", seconds=6.0)
             return
         if ok:
-            app._model_changed()
+            app.model_changed()
             ctx.notify(f"model {s.model.name}")
         else:
             ctx.notify(f"no model {idx + 1} (there are {len(s.models)})")

@@ -146,7 +146,7 @@ class ViewerApp:
             self.ui.open(self.size)
         self.ctx.renderer = self.renderer
         self.ctx.read_pixels = self.renderer.read_pixels
-        self._model_changed(notify_extensions=False)
+        self.model_changed(notify_extensions=False)
         self._t0 = self._t_last = self.clock()
         self.running = True
         return self
@@ -186,7 +186,9 @@ class ViewerApp:
 
         return PANEL_ROOM if self.use_ui else 0
 
-    def _model_changed(self, *, notify_extensions: bool = True) -> None:
+    def model_changed(self, *, notify_extensions: bool = True) -> None:
+        """After the session switched models: floor, pick scene, default view, pointer state,
+        window title, and (``notify_extensions``) the extensions' ``on_model_changed``."""
         import pygame
 
         from armik.viewer.picking import PickScene

@@ -82,11 +82,14 @@ class PointerHost(Protocol):
     size: tuple[int, int]
     pointer: PointerState
     pick_scene: PickScene
-    extensions: Sequence[Any]
     ctx: Any
     ui: Any
     clock: Callable[[], float]
     times: Any
+
+    @property
+    def extensions(self) -> Sequence[Any]:
+        """The viewer's extensions, in order (a skin can be picked)."""
 
     @property
     def camera(self) -> Camera:
@@ -133,7 +136,8 @@ def _press(host: PointerHost, p: PointerEvent, x: float, y: float) -> None:
                     s.end_edit()
                     return
         if s.pins:
-            i = pick_point([pin.target for pin in s.pins], x, y, cam, host.size)
+            targets = [np.asarray(pin.target, dtype=np.float64) for pin in s.pins]
+            i = pick_point(targets, x, y, cam, host.size)
             if i is not None:
                 n = drag_normal(host)
                 grab = ray_plane(ray.origin, ray.direction, np.asarray(s.pins[i].target), n)

@@ -138,6 +138,40 @@ def test_pins_on_the_skin_are_drawn_on_top_with_a_halo(app):
             for a in np.linspace(0, 2 * math.pi, 16, endpoint=False)]
     dark = sum(int(p.max()) < 60 for p in ring)
     assert dark >= 10, dark
+    # a press on the target (drawn over the skin) grabs the pin, not the skin under it
+    mouse("down", (x, y))
+    frames(app)
+    assert s.drag is not None and not s.drag.temporary and s.drag.pin == 0
+    mouse("up", (x, y))
+    frames(app)
+    assert len(s.pins) == 1
+
+
+def test_the_default_camera_and_report_repeat_from_run_to_run(tmp_path):
+    """Two offscreen runs of `armik view humanoid --report` give the same camera matrices and
+    links_px: a script can take pixels from a first run to drive a second."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "SDL_VIDEODRIVER": "offscreen", "PYOPENGL_PLATFORM": "egl",
+           "SDL_AUDIODRIVER": "dummy"}
+    env.pop("DISPLAY", None)
+    reports = []
+    for k in range(2):
+        out = tmp_path / f"r{k}.json"
+        subprocess.run([sys.executable, "-m", "armik", "view", "humanoid", "--max-frames", "4",
+                        "--report", str(out)], env=env, cwd=root, check=True, timeout=120,
+                       capture_output=True)
+        reports.append(json.loads(out.read_text()))
+    a, b = reports
+    assert a["camera"]["view"] == b["camera"]["view"]
+    assert a["camera"]["projection"] == b["camera"]["projection"]
+    assert a["links_px"] == b["links_px"] and a["window"] == [960, 540]
+    x, y = a["links_px"]["head"]
+    assert 0 <= x < 960 and 0 <= y < 540
 
 
 def test_a_ring_turns_the_aim_of_the_desk_arm_gripper(app):
