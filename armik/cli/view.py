@@ -53,7 +53,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--max-frames", type=int, default=None, help=argparse.SUPPRESS)
     # end-to-end tests: write the final session state as JSON when the window closes
-    p.add_argument("--report", default=None, help=argparse.SUPPRESS)
+    p.add_argument(
+        "--report", default=None, metavar="FILE",
+        help="on exit, write the session and view as JSON to FILE (model, q, pins, camera "
+        "matrices, window, links_px: each link origin's window pixel; see docs/viewer.md)",
+    )
     p.set_defaults(func=run)
 
 
@@ -89,8 +93,9 @@ def file_skins(models: list[object], first: int, mesh: str | None, weights: str 
     from armik.skin.choose import model_skin_files, skin_for
 
     if mesh is not None or weights is not None:
-        if isinstance(models[first], str):
-            models[first] = armik.load_model(models[first])
+        m0 = models[first]
+        if isinstance(m0, str):
+            models[first] = armik.load_model(m0)
     out: dict[str, object] = {}
     for i, m in enumerate(models):
         if isinstance(m, str):

@@ -6,15 +6,39 @@ extensions; if none consumed one, the HUD says it is not available here.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 from armik.control.io import torque_refusal
 from armik.control.session import Mode
+from armik.core.tasks import Aim
 from armik.errors import ArmikError
 from armik.viewer.input import Action, model_index
-from armik.viewer.views import frame_in
+from armik.viewer.pointer import PointerHost
+from armik.viewer.views import Layout, frame_in
 
 DAMPING_FACTOR = 2.0
+
+
+class ActionHost(PointerHost, Protocol):
+    """What a key action may change in the viewer (the app implements it): what the pointer
+    sees, the view's flags, and the few operations that touch more than one piece of state."""
+
+    link: Any  # an ArmLink or None
+    show_help: bool
+    show_axes: bool
+    running: bool
+
+    def model_changed(self, *, notify_extensions: bool = True) -> None:
+        """After the session switched models."""
+
+    def layout(self) -> Layout:
+        """What covers the window."""
+
+    def reset_view(self) -> None:
+        """The default view of the model."""
+
+    def request_screenshot(self) -> None:
+        """Save a PNG of the next frame."""
 
 _NOT_HERE = {
     Action.ADD_KEYFRAME,
@@ -40,7 +64,7 @@ _NOT_HERE = {
 _LINK_ACTIONS = (Action.TOGGLE_TORQUE, Action.EMERGENCY_STOP, Action.TOGGLE_FOLLOW)
 
 
-def _link_action(app: Any, action: Action) -> bool:
+def _link_action(app: ActionHost, action: Action) -> bool:
     """T / E / G through the ArmLink given to the viewer (when no extension took them)."""
     link, s, ctx = app.link, app.session, app.ctx
     if link is None:
@@ -67,23 +91,33 @@ def _link_action(app: Any, action: Action) -> bool:
     return True
 
 
-def _remove_pin(app: Any) -> None:
-    from armik.viewer.picking import pick_point
+def _remove_pin(app: ActionHost) -> None:
+    from armik.viewer.pointer import remove_pin_under
 
-    s = app.session
-    x, y = app.mouse_pos[0] + 0.5, app.mouse_pos[1] + 0.5
-    targets = [p.target for p in s.pins]
-    points = list(s.pin_points_world())
-    i = pick_point(targets + points, x, y, app.camera, app.size)
-    if i is not None:
-        i %= len(s.pins)
-    if s.remove_pin(i):
-        app.ctx.notify(f"pin removed ({len(s.pins)} left)")
+    if remove_pin_under(app):
+        app.ctx.notify(f"pin removed ({len(app.session.pins)} left)")
     else:
         app.ctx.notify("no pin under the cursor or selected")
 
 
-def handle_action(app: Any, action: Action) -> None:
+def _orient_action(app: ActionHost, action: Action) -> None:
+    s, ctx = app.session, app.ctx
+    if s.pick is None:
+        key = "L" if action is Action.PIN_ORIENTATION else "A"
+        ctx.notify(f"left-click a link first, then press {key}")
+        return
+    if action is Action.PIN_ORIENTATION:
+        s.add_orient()
+        what = "orientation"
+    else:
+        aim = s.orients[s.add_aim()]
+        axis = aim.axis if isinstance(aim, Aim) else (0.0, 0.0, 0.0)
+        what = f"axis {tuple(round(float(v), 2) for v in axis)}"
+    hint = "" if s.mode is Mode.IK else "; Space switches to IK"
+    ctx.notify(f"{s.pick.link}: {what} pinned (drag a ring to turn it){hint}")
+
+
+def handle_action(app: ActionHost, action: Action) -> None:
     """Carry out a key ``action`` on the app's session and view (the viewer's own handler, after the
     extensions declined it)."""
     s, ctx = app.session, app.ctx
@@ -97,7 +131,7 @@ def handle_action(app: Any, action: Action) -> None:
             ctx.notify(f"cannot load model {idx + 1}: {err}", seconds=6.0)
             return
         if ok:
-            app._model_changed()
+            app.model_changed()
             ctx.notify(f"model {s.model.name}")
         else:
             ctx.notify(f"no model {idx + 1} (there are {len(s.models)})")
@@ -125,6 +159,8 @@ def handle_action(app: Any, action: Action) -> None:
             s.add_pin()
             hint = "" if s.mode is Mode.IK else "; Space switches to IK"
             ctx.notify(f"pin {len(s.pins)} on {s.pins[-1].link}{hint}")
+    elif action in (Action.PIN_ORIENTATION, Action.PIN_AIM):
+        _orient_action(app, action)
     elif action is Action.REMOVE_PIN:
         _remove_pin(app)
     elif action is Action.CLEAR_PINS:
@@ -153,10 +189,10 @@ def handle_action(app: Any, action: Action) -> None:
         ctx.notify(f"damping {s.scale_damping(DAMPING_FACTOR):.2g}")
     elif action is Action.DAMPING_DOWN:
         ctx.notify(f"damping {s.scale_damping(1.0 / DAMPING_FACTOR):.2g}")
-    elif action is Action.IK_STEPS_UP:
-        ctx.notify(f"IK steps/frame {s.change_steps(+1)}")
-    elif action is Action.IK_STEPS_DOWN:
-        ctx.notify(f"IK steps/frame {s.change_steps(-1)}")
+    elif action is Action.IK_BUDGET_UP:
+        ctx.notify(f"IK budget {1e3 * s.change_budget(2.0):.3g} ms/frame")
+    elif action is Action.IK_BUDGET_DOWN:
+        ctx.notify(f"IK budget {1e3 * s.change_budget(0.5):.3g} ms/frame")
     elif action is Action.TOGGLE_AXES:
         app.show_axes = not app.show_axes
     elif action in _LINK_ACTIONS and _link_action(app, action):
