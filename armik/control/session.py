@@ -47,6 +47,9 @@ DEFAULT_BUDGET_S = 0.004  # [s] of IK per frame
 BUDGET_RANGE = (0.0005, 0.064)  # [s]
 MAX_FRAME_STEPS = 400  # IK steps in one frame at most, whatever the clock says
 STEP_TOL = 1e-9  # [rad] / [m]: a step moving no q entry by more than this has converged
+TASK_TOL = 1e-6  # [m] / [rad]: every task this close to its target has converged too (a target
+#                  at a singular pose, e.g. a chain stretched straight, is approached sublinearly)
+NEAR_STEP = 1e-5  # [rad] / [m]: steps at most this small check TASK_TOL
 POSTURE_WEIGHT = 0.2  # per step, times stiffness / max stiffness: the pull toward the drag's
 #                       start pose while the user moves something (models with stiff joints)
 RELAX_TOL = 1e-4  # [rad] / [m]: the pull and the tasks have balanced when a step moves less
@@ -633,6 +636,15 @@ class PosingSession:
             parts.append(o.link.encode() + np.asarray(v, np.float64).tobytes())
         return b"|".join(parts)
 
+    def _tasks_met(self, q: np.ndarray) -> bool:
+        """Whether every task is within TASK_TOL of its target at ``q``."""
+        saved, self.q = self.q, q
+        try:
+            errors = np.concatenate([self.pin_errors(), self.orient_errors()])
+        finally:
+            self.q = saved
+        return bool(np.max(errors, initial=0.0) <= TASK_TOL)
+
     def step(self, clock: Callable[[], float] | None = None) -> int:
         """One frame of IK, in IK mode with at least one pin or orientation task. With
         ``clock`` (the caller's, [s]): damped least-squares steps until a step moves no q
@@ -685,7 +697,7 @@ class PosingSession:
                 self._relax_left -= 1
                 if moved <= RELAX_TOL or self._relax_left <= 0:
                     self._relaxing = False
-            elif moved <= STEP_TOL:
+            elif moved <= STEP_TOL or (moved <= NEAR_STEP and self._tasks_met(q)):
                 self.converged = True
                 self._reference = None
                 break
