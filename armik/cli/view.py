@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         sub, "view",
         help="open the interactive viewer (FK sliders, IK pins dragged with the mouse)",
         description="Open the viewer to pose a model: FK with sliders and keys, or IK (Space): "
-        "click a link, P pins the point, drag the pin. Keys 1-9 switch between the built-in "
+        "drag a link (Shift keeps the pin), P pins the clicked point, L / A pin its "
+        "orientation / one axis (drag a ring to turn it). Keys 1-9 switch between the built-in "
         "models (and the files given with --model-file); H in the window lists every key. "
         "Without a display, set SDL_VIDEODRIVER=offscreen PYOPENGL_PLATFORM=egl.",
         example=["armik view", "armik view humanoid",

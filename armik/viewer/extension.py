@@ -9,8 +9,9 @@ An extension is any object with the methods of :class:`ViewerExtension` (subclas
 2. ``update(dt, ctx)`` with the frame's time step [s] (after the session's IK step),
 3. ``draw_scene(ctx)`` with the world-space GL state of the model (the renderer's per-pixel lit
    program current, depth test on, drawing into the multisampled scene target), after the
-   model, pins and ghost are drawn; anything sent with normals and ``glColor`` is lit like the
-   model, ``glUseProgram(0)`` draws unlit,
+   model and ghost are drawn and before the posing marks (pins, targets, rotation rings:
+   :mod:`armik.viewer.overlay`), which go on top of whatever an extension draws; anything
+   sent with normals and ``glColor`` is lit like the model, ``glUseProgram(0)`` draws unlit,
 4. ``draw_ui(ctx)`` inside the imgui frame (``from imgui_bundle import imgui``),
 5. ``hud_lines(ctx)`` -> extra lines for the HUD (top-left),
 6. ``frame_rendered(ctx, pixels)`` (optional method) with the finished frame as an (H, W, 3)
