@@ -281,9 +281,7 @@ class Renderer:
             z, c, half = floor
             key = (camera, (w, h), float(z), (float(c[0]), float(c[1])), float(half))
         cached = key is not None and key == self._bg_key
-        if cached:
-            # depth and stencil share one buffer: clearing both is llvmpipe's fast path
-            GL.glClear(GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT)
+        if cached:  # colour from the saved background, depth and stencil cleared by copy
             self.target.restore_background()
         else:
             GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT)

@@ -30,7 +30,7 @@ class SceneTarget:
         self._failed = False
         self.bound = False
         self._bg_fbo = 0  # a copy of the colour samples: background and floor
-        self._bg_rb = 0
+        self._bg_rb: list[int] = []
         self._bg_size = (0, 0)
 
     def _release(self) -> None:
@@ -100,7 +100,7 @@ class SceneTarget:
         if self._bg_fbo == 0 or self._bg_size != self.size:
             self._release_background()
             fbo = int(GL.glGenFramebuffers(1))
-            rb = int(GL.glGenRenderbuffers(1))
+            rb, depth = (int(x) for x in GL.glGenRenderbuffers(2))
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, fbo)
             GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, rb)
             GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, self.samples, GL.GL_RGBA8,
@@ -108,9 +108,22 @@ class SceneTarget:
             GL.glFramebufferRenderbuffer(
                 GL.GL_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_RENDERBUFFER, rb
             )
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, depth)
+            GL.glRenderbufferStorageMultisample(
+                GL.GL_RENDERBUFFER, self.samples, GL.GL_DEPTH24_STENCIL8, max(1, w), max(1, h)
+            )
+            GL.glFramebufferRenderbuffer(
+                GL.GL_FRAMEBUFFER, GL.GL_DEPTH_STENCIL_ATTACHMENT, GL.GL_RENDERBUFFER, depth
+            )
             GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, 0)
             ok = GL.glCheckFramebufferStatus(GL.GL_FRAMEBUFFER) == GL.GL_FRAMEBUFFER_COMPLETE
-            self._bg_fbo, self._bg_rb, self._bg_size = fbo, rb, self.size
+            self._bg_fbo, self._bg_rb, self._bg_size = fbo, [rb, depth], self.size
+            if ok:  # its depth and stencil stay cleared: restored with the colour
+                GL.glClearDepth(1.0)
+                GL.glClearStencil(0)
+                GL.glDepthMask(GL.GL_TRUE)
+                GL.glDisable(GL.GL_SCISSOR_TEST)
+                GL.glClear(GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT)
             if not ok:
                 self._release_background()
                 GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
@@ -120,21 +133,26 @@ class SceneTarget:
         return True
 
     def restore_background(self) -> None:
-        """Overwrite the target's colour samples with the last :meth:`save_background`."""
-        self._blit(self._bg_fbo, self._fbo)
+        """Overwrite the target's colour samples with the last :meth:`save_background`, and
+        its depth and stencil with cleared ones (a copy costs half of llvmpipe's clear of
+        4x depth samples: ~1.3 ms instead of ~2.7 at 960x540)."""
+        self._blit(self._bg_fbo, self._fbo, depth=True)
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
 
-    def _blit(self, src: int, dst: int) -> None:
+    def _blit(self, src: int, dst: int, depth: bool = False) -> None:
         w, h = self.size
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, src)
         GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, dst)
-        GL.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
+        bits = GL.GL_COLOR_BUFFER_BIT
+        if depth:
+            bits |= GL.GL_DEPTH_BUFFER_BIT | GL.GL_STENCIL_BUFFER_BIT
+        GL.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, bits, GL.GL_NEAREST)
 
     def _release_background(self) -> None:
         if self._bg_fbo:
             GL.glDeleteFramebuffers(1, [self._bg_fbo])
-            GL.glDeleteRenderbuffers(1, [self._bg_rb])
-        self._bg_fbo, self._bg_rb, self._bg_size = 0, 0, (0, 0)
+            GL.glDeleteRenderbuffers(len(self._bg_rb), self._bg_rb)
+        self._bg_fbo, self._bg_rb, self._bg_size = 0, [], (0, 0)
 
     def resolve(self) -> None:
         """Average the samples into the window's back buffer; later drawing goes there."""
