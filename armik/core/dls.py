@@ -24,6 +24,7 @@ from armik.core import kernel as K
 from armik.core.limits import TWO_PI
 from armik.core.linsolve import solve3, solve_spd
 from armik.core.pins import Pin
+from armik.core.solver import solver_for
 from armik.core.tree import Model
 from armik.errors import IKError, UnknownNameError
 
@@ -113,7 +114,7 @@ class Structure:
 def structure(model: Model, lis: tuple[int, ...],
               table: dict[tuple[int, ...], Structure] | None = None) -> Structure:
     """The :class:`Structure` of ``model`` for pins on links ``lis`` (in pin order), from
-    ``table`` (a solver's, :class:`armik.core.ik.Solver`) when it has it, else built (and kept
+    ``table`` (a solver's, :class:`armik.core.solver.Solver`) when it has it, else built (and kept
     there)."""
     st = None if table is None else table.get(lis)
     if st is None:
@@ -143,7 +144,7 @@ class Eval:
 
 class Problem:
     """Pins bound to a model's structure, from ``structures`` (a solver's table of them; by
-    default that of the model's solver, :func:`armik.core.ik.solver_for`)."""
+    default that of the model's solver, :func:`armik.core.solver.solver_for`)."""
 
     def __init__(self, model: Model, pins: Sequence[Pin],
                  structures: dict[tuple[int, ...], Structure] | None = None) -> None:
@@ -158,8 +159,6 @@ class Problem:
                                        context=f"Pin {i} (model '{model.name}')")
             lis.append(li)
         if structures is None:
-            from armik.core.ik import solver_for  # deferred: ik builds on this module
-
             structures = solver_for(model).structures
         st = structure(model, tuple(lis), structures)
         self.st = st

@@ -29,6 +29,7 @@ from armik.core import kernel as K
 from armik.core.limits import TWO_PI
 from armik.core.linsolve import FULL_MAX, solve_spd_full
 from armik.core.pins import Pin
+from armik.core.solver import solver_for
 from armik.core.tasks import Aim, Orient, Posture
 from armik.core.tree import Model
 from armik.errors import IKError, UnknownNameError
@@ -160,7 +161,7 @@ class Plan:
 def plan(model: Model, key: tuple[tuple[int, int], ...],
          table: dict[tuple[tuple[int, int], ...], Plan] | None = None) -> Plan:
     """The :class:`Plan` of ``model`` for tasks of (kind, link index) ``key``, from ``table``
-    (a solver's, :class:`armik.core.ik.Solver`) when it has it, else built (and kept there)."""
+    (a solver's, :class:`armik.core.solver.Solver`) when it has it, else built (and kept there)."""
     p = None if table is None else table.get(key)
     if p is None:
         p = Plan(model, key)
@@ -237,8 +238,6 @@ class FastTaskProblem:
         self.specs = specs
         self.sw = [math.sqrt(s[2]) for s in specs]
         if plans is None:
-            from armik.core.ik import solver_for  # deferred: ik builds on this module
-
             plans = solver_for(model).plans
         self.plan = plan(model, tuple(key), plans)
         self.dense = any(s[0] == _POSTURE for s in specs)

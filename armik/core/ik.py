@@ -8,8 +8,8 @@ form, the step clamp and the active-set treatment of limits); position pins take
 tested equal to it.
 
 The code compiled for a model (per set of pinned links, per task mix) belongs to a
-:class:`Solver`; the functions keep one solver per model (weakly held), and take a Solver in
-place of the model too. The model holds none of it.
+:class:`~armik.core.solver.Solver`; the functions keep one solver per model (weakly held), and
+take a Solver in place of the model too. The model holds none of it.
 
 ``lam = damping + lm_damping * E`` with ``E = sum_k w_k |e_k|^2`` (error-scaled,
 Levenberg-Marquardt style): large errors (unreachable or far targets) are damped hard, so they
@@ -19,7 +19,6 @@ settle at the closest point without jitter; small errors get Gauss-Newton steps.
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -27,10 +26,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armik.core import checks
-from armik.core.dls import Eval, Problem, Structure
-from armik.core.fasttasks import FastEval, FastTaskProblem, Plan, supports
+from armik.core.dls import Eval, Problem
+from armik.core.fasttasks import FastEval, FastTaskProblem, supports
 from armik.core.limits import TWO_PI
 from armik.core.pins import Pin
+from armik.core.solver import Solver, solver_for
 from armik.core.taskproblem import TaskEval, TaskProblem
 from armik.core.tasks import Aim, Orient
 from armik.core.tree import Model
@@ -72,78 +72,23 @@ def _start(model: Model, q: Sequence[float] | F64 | None) -> list[float]:
     return checks.q_bounded(model.project_list(qv), model.q_names)
 
 
-class Solver:
-    """Inverse kinematics for one model, owning the code compiled for it: the structure of each
-    set of pinned links (:class:`armik.core.dls.Structure`: generated FK and Jacobian code) and
-    the plan of each task mix (:class:`armik.core.fasttasks.Plan`), built on first use.
-
-    ``solve`` and ``step`` are :func:`solve_ik` and :func:`ik_step` for this model. Those
-    functions take a model or a solver; for a model they use :func:`solver_for`'s solver (one
-    per model, weakly held: dropping the model drops its solver). A session that keeps its own
-    solver keeps its compiled code for as long as it lives. The model holds none of it.
-    """
-
-    __slots__ = ("__weakref__", "model", "plans", "structures")
-
-    def __init__(self, model: Model) -> None:
-        if not isinstance(model, Model):
-            raise IKError(f"Solver needs a Model, got {type(model).__name__}")
-        self.model = model
-        self.structures: dict[tuple[int, ...], Structure] = {}
-        self.plans: dict[tuple[tuple[int, int], ...], Plan] = {}
-
-    def __repr__(self) -> str:
-        return (f"Solver({self.model.name!r}, structures={len(self.structures)}, "
-                f"plans={len(self.plans)})")
-
-    def problem(self, tasks: Sequence[object]) -> AnyProblem:
-        """The tasks bound to this model: the fast path for position pins, the float task
-        path for any other mix of the built-in tasks, else (a task type of the caller's) the
-        reference."""
-        model = self.model
-        if type(tasks) is not list and type(tasks) is not tuple and not isinstance(tasks,
-                                                                                  Sequence):
-            try:
-                tasks = list(tasks)
-            except TypeError:
-                raise IKError(f"tasks must be a list of Pin, Orient, Aim or Posture, got "
-                              f"{type(tasks).__name__}") from None
-        if not tasks or all(type(t) is Pin for t in tasks):
-            return Problem(model, tasks, self.structures)  # type: ignore[arg-type]
-        if supports(model, tasks):
-            return FastTaskProblem(model, tasks, self.plans)
-        return TaskProblem(model, tasks)
-
-    def solve(self, tasks: Sequence[object], q0: Sequence[float] | F64 | None = None,
-              **options: float) -> IKResult:
-        """:func:`solve_ik` on this model (the same keyword options)."""
-        return solve_ik(self, tasks, q0, **options)  # type: ignore[arg-type]
-
-    def step(self, tasks: Sequence[object], q: Sequence[float] | F64, damping: float = 1e-3,
-             **options: float) -> F64:
-        """:func:`ik_step` on this model (the same keyword options)."""
-        return ik_step(self, tasks, q, damping, **options)
-
-
-_SOLVERS: weakref.WeakKeyDictionary[Model, Solver] = weakref.WeakKeyDictionary()
-
-
-def solver_for(model: Model | Solver) -> Solver:
-    """``model`` itself if it is a :class:`Solver`, else the one solver kept for the model."""
-    if type(model) is Solver:
-        return model
-    if not isinstance(model, Model):
-        raise IKError(f"IK needs a Model (armik.load_model) or a Solver, got "
-                      f"{type(model).__name__}")
-    solver = _SOLVERS.get(model)
-    if solver is None:
-        solver = _SOLVERS.setdefault(model, Solver(model))
-    return solver
-
-
 def _problem(model: Model | Solver, tasks: Sequence[object]) -> AnyProblem:
-    """:meth:`Solver.problem` of ``model``'s solver."""
-    return solver_for(model).problem(tasks)
+    """The tasks bound to the model of ``model``'s solver: the fast path for position pins,
+    the float task path for any other mix of the built-in tasks, else (a task type of the
+    caller's) the reference."""
+    solver = solver_for(model)
+    model = solver.model
+    if type(tasks) is not list and type(tasks) is not tuple and not isinstance(tasks, Sequence):
+        try:
+            tasks = list(tasks)
+        except TypeError:
+            raise IKError(f"tasks must be a list of Pin, Orient, Aim or Posture, got "
+                          f"{type(tasks).__name__}") from None
+    if not tasks or all(type(t) is Pin for t in tasks):
+        return Problem(model, tasks, solver.structures)  # type: ignore[arg-type]
+    if supports(model, tasks):
+        return FastTaskProblem(model, tasks, solver.plans)
+    return TaskProblem(model, tasks)
 
 
 def _finite(ev: AnyEval) -> AnyEval:
@@ -190,7 +135,7 @@ def ik_step(
             raise IKError(f"dt must be a positive number of seconds, got {dt!r:.40}") from None
     solver = solver_for(model)
     model = solver.model
-    prob = solver.problem(tasks)
+    prob = _problem(solver, tasks)
     if dt is not None:
         prob.set_speed_caps(dt)
     ev = _finite(prob.evaluate(_start(model, q)))
@@ -291,7 +236,7 @@ def solve_ik(
     seed = checks.count(seed, "seed", hi=2**63 - 1)
     solver = solver_for(model)
     model = solver.model
-    prob = solver.problem(tasks)
+    prob = _problem(solver, tasks)
     rng: np.random.Generator | None = None
     tol2 = tol * tol
     ev = _finite(prob.evaluate(_start(model, q0)))
@@ -303,7 +248,7 @@ def solve_ik(
         if not targets:
             return IKResult(q=_finite_q(ev.q, "solve_ik"), converged=True, iterations=it,
                             error=0.0, errors=())
-        prob = solver.problem(targets)
+        prob = _problem(solver, targets)
         ev = _finite(prob.evaluate(ev.q))
     best = ev
     mu = _MU_START

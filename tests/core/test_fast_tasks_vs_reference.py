@@ -102,7 +102,7 @@ def test_a_task_type_of_the_callers_runs_on_the_reference():
 
     tasks = [Half("tip", (0, 0, 0), (0.2, 0.1, 0.0)), armik.Posture(m.rest_pose(), 0.01)]
     assert not supports(m, tasks)
-    assert isinstance(ik.Solver(m).problem(tasks), TaskProblem)
+    assert isinstance(ik._problem(ik.Solver(m), tasks), TaskProblem)
     assert math.isfinite(armik.solve_ik(m, tasks).error)
 
 
@@ -115,7 +115,7 @@ def test_full_pose_solves_take_the_float_path_and_reach_1e6(source):
     for _ in range(5):
         T = m.forward(rng.uniform(m.limits.lower, m.limits.upper))["tool0"]
         tasks = list(armik.full_pose("tool0", T))
-        assert isinstance(ik.Solver(m).problem(tasks), FastTaskProblem)
+        assert isinstance(ik._problem(ik.Solver(m), tasks), FastTaskProblem)
         res = armik.solve_ik(m, tasks)
         got = m.forward(res.q)["tool0"]
         assert res.converged
@@ -130,9 +130,9 @@ def test_the_solver_owns_the_compiled_code_and_the_model_holds_none():
     before = set(vars(m))
     solver = ik.Solver(m)
     pins = [armik.Pin("tip", (0, 0, 0), (0.3, 0.4, 0.0))]
-    a = solver.solve(pins)
+    a = armik.solve_ik(solver, pins)
     assert len(solver.structures) == 1 and not solver.plans
-    solver.step([*pins, armik.Orient("tip", (0.0, 0.0, 0.3))], a.q)
+    armik.ik_step(solver, [*pins, armik.Orient("tip", (0.0, 0.0, 0.3))], a.q)
     assert len(solver.plans) == 1
     # the same answers as the free functions (which use the one solver kept per model)
     b = armik.solve_ik(m, pins)
