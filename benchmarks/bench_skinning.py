@@ -93,7 +93,7 @@ def builtin_rows(repeats: int) -> None:
     for name in ("hand", "humanoid"):
         model = armik.load_model(name)
         skin = builtin_skin(model)
-        lo, hi = model.limits.lower, model.limits.upper
+        lo, hi = model.limits.sampling_bounds()  # the humanoid's root turns freely
         qs = [lo + rng.random(model.dof) * (hi - lo) for _ in range(repeats)]
         for method in (SkinMethod.LINEAR, SkinMethod.DUAL_QUATERNION):
             t_fk, t_skin = [], []

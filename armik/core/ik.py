@@ -241,6 +241,43 @@ _SHAPE_ITERATIONS = 40  # iterations with the postures before the targets are so
 _ITERATIONS, _RESTARTS = 150, 8
 _TURN_ITERATIONS, _TURN_RESTARTS = 400, 24
 _TURNS = (Orient, Aim)
+_JIGGLE = 0.05  # [rad or m]: a floating figure's first restart moves each entry at most this
+
+
+def _moved(prob: AnyProblem) -> Sequence[int]:
+    """The q entries the problem's tasks move (those of the joints above their links)."""
+    if isinstance(prob, Problem):
+        return prob.st.qcols
+    if isinstance(prob, FastTaskProblem):
+        return prob.plan.qcols
+    return prob.moved
+
+
+def _restart_q(model: Model, rng: np.random.Generator, restart: int, best: list[float],
+               start: list[float], moved: Sequence[int]) -> list[float]:
+    """Where restart number ``restart`` (from 1) starts. A random q within the limits, from a
+    window of at most one turn (or 2 pi m): [-pi, pi] where the limits are wider or infinite;
+    the entries no task moves (``moved`` are those the tasks do) keep their start values, as
+    a step leaves them (an arm no pin pulls is not flung to a random pose).
+
+    A model with a floating root (free joints, :attr:`Model.floating`) is not thrown around the
+    room: the root keeps the start's pose, and the first restart only jiggles the best q found
+    so far, each entry by at most :data:`_JIGGLE` within its limits (the root's too). That
+    frees a figure stalled at a singular straight limb (straight knees, whose columns cannot
+    lower the pelvis) without forgetting its posture; later restarts draw the rest at random."""
+    lim = model.limits
+    keep = np.ones(model.dof, dtype=bool)
+    keep[list(moved)] = False
+    if model.floating and restart == 1:
+        b = np.array(best)
+        out = rng.uniform(np.maximum(lim.lower, b - _JIGGLE), np.minimum(lim.upper, b + _JIGGLE))
+    else:
+        lo = np.maximum(lim.lower, np.minimum(lim.upper, math.pi) - TWO_PI)
+        hi = np.minimum(lim.upper, lo + TWO_PI)
+        out = rng.uniform(lo, hi)
+        keep[list(model.floating)] = True
+    out[keep] = np.array(start)[keep]
+    return out.tolist()  # type: ignore[no-any-return]
 
 
 def solve_ik(
@@ -294,7 +331,8 @@ def solve_ik(
     prob = solver.problem(tasks)
     rng: np.random.Generator | None = None
     tol2 = tol * tol
-    ev = _finite(prob.evaluate(_start(model, q0)))
+    start_q = _start(model, q0)
+    ev = _finite(prob.evaluate(start_q))
     it = 0
     if not isinstance(prob, Problem) and not all(prob.hard):
         ev, it = _polish(prob, ev, damping, max_step, -1.0,
@@ -305,6 +343,7 @@ def solve_ik(
                             error=0.0, errors=())
         prob = solver.problem(targets)
         ev = _finite(prob.evaluate(ev.q))
+        start_q = ev.q  # what restarts keep: the shaped pose
     best = ev
     mu = _MU_START
     restarts = 0
@@ -345,13 +384,9 @@ def solve_ik(
         if restarts >= max_restarts or same_minimum >= 2:
             break
         restarts += 1
-        # restarts draw within the limits, from a window of at most one turn (or 2 pi m):
-        # [-pi, pi] where the limits are wider or infinite
-        lo = np.maximum(model.limits.lower, np.minimum(model.limits.upper, math.pi) - TWO_PI)
-        hi = np.minimum(model.limits.upper, lo + TWO_PI)
         if rng is None:
             rng = np.random.default_rng(seed)
-        ev = prob.evaluate(rng.uniform(lo, hi).tolist())
+        ev = prob.evaluate(_restart_q(model, rng, restarts, best.q, start_q, _moved(prob)))
         mu = _MU_START
         attempt_it = 0
         window_E = ev.E

@@ -40,6 +40,15 @@ class JointLimits:
         """Start of each entry's wrapping window [rad] (meaningful where ``wraps``)."""
         return 0.5 * (self.lower + self.upper) - math.pi
 
+    def sampling_bounds(self, span: float = math.pi) -> tuple[F64, F64]:
+        """Finite ``(lower, upper)`` to draw random q from: the limits where they are finite;
+        an unbounded side (a floating root's rotation, a URDF floating joint) closes a window
+        of ``2 span`` [rad or m]: ``[-span, span]`` where both sides are unbounded."""
+        lo = np.where(np.isfinite(self.lower), self.lower,
+                      np.minimum(self.upper, span) - 2.0 * span)
+        hi = np.where(np.isfinite(self.upper), self.upper, lo + 2.0 * span)
+        return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+
     @property
     def size(self) -> int:
         """How many q entries the limits cover (the model's dof)."""

@@ -46,6 +46,11 @@ class JointKind(Enum):
         """Entries of q the joint owns: 1 (revolute, prismatic), 3 (ball), 6 (free), 0 (fixed)."""
         return {"revolute": 1, "prismatic": 1, "ball": 3, "fixed": 0, "free": 6}[self.value]
 
+    def is_length(self, k: int) -> bool:
+        """Whether the joint's entry ``k`` of q is a length [m] (a prismatic joint's, a free
+        joint's translation 0-2) rather than an angle [rad]."""
+        return self is JointKind.PRISMATIC or (self is JointKind.FREE and k < 3)
+
 
 class ShapeKind(Enum):
     """Primitive shapes.
@@ -69,6 +74,19 @@ class ShapeKind(Enum):
     def n_size(self) -> int:
         """How many size numbers [m] the shape takes (see the class docstring)."""
         return {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2, "ellipsoid": 3}[self.value]
+
+
+# suffixes of the q names of a joint with several entries (ball: its rotation vector; free:
+# its translation [m], then its rotation vector [rad])
+_SUFFIXES = {3: ("x", "y", "z"), 6: ("x", "y", "z", "rx", "ry", "rz")}
+
+
+def entry_names(joint: str, kind: JointKind) -> tuple[str, ...]:
+    """Names of the q entries of joint ``joint`` of ``kind``: the joint's name for one entry,
+    ``name.x/.y/.z`` for a ball, ``name.x/.y/.z/.rx/.ry/.rz`` for a free joint, none for a
+    fixed one (``Model.q_names``, clips, pose files and sliders all use these)."""
+    n = kind.nq
+    return (joint,) if n == 1 else tuple(f"{joint}.{s}" for s in _SUFFIXES.get(n, ()))
 
 
 DEFAULT_COLOR: RGBA = (0.7, 0.7, 0.72, 1.0)

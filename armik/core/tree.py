@@ -21,7 +21,7 @@ from armik.core import checks, codegen
 from armik.core import kernel as K
 from armik.core.checks import vec3
 from armik.core.limits import TWO_PI, JointLimits, wrap_angle
-from armik.core.spec import JointKind, JointSpec, LinkSpec, ModelSpec
+from armik.core.spec import JointKind, JointSpec, LinkSpec, ModelSpec, entry_names
 from armik.core.transforms import rpy_to_matrix
 from armik.core.validate import check_spec
 from armik.errors import ConfigError, IKError, UnknownNameError
@@ -35,10 +35,6 @@ _KIND_CODE = {
     JointKind.BALL: K.K_BALL,
     JointKind.FREE: K.K_FREE,
 }
-
-# suffixes of the q names of a joint with several entries (ball: its rotation vector; free:
-# its translation [m], then its rotation vector [rad])
-_SUFFIXES = {3: ("x", "y", "z"), 6: ("x", "y", "z", "rx", "ry", "rz")}
 
 
 def _order(spec: ModelSpec, root: str) -> tuple[tuple[JointSpec, ...], tuple[LinkSpec, ...]]:
@@ -134,9 +130,13 @@ class Model:
                 vel.append(math.inf if j.velocity is None else float(j.velocity))
                 wraps.append(w)
                 stiff.append(float(j.stiffness))
-                q_names.append(j.name if n == 1 else f"{j.name}.{_SUFFIXES[n][k]}")
+            q_names.extend(entry_names(j.name, j.kind))
             qi += n
         self.dof: int = qi
+        # the q entries of free joints (a floating root's translation and rotation vector)
+        self.floating: tuple[int, ...] = tuple(
+            k for j in joints if j.kind is JointKind.FREE for k in range(
+                slices[j.name].start, slices[j.name].stop))
         self.joint_names: tuple[str, ...] = tuple(j.name for j in joints if j.kind.nq > 0)
         self.q_names: tuple[str, ...] = tuple(q_names)
         self._slices = slices

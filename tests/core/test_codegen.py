@@ -88,7 +88,7 @@ def test_generated_fk_of_a_subset_places_only_those_links():
     model = armik.load_model("humanoid")
     li = model.link_index("hand_l")
     recs = model.subset_records([li])
-    q = np.random.default_rng(1).uniform(model.limits.lower, model.limits.upper).tolist()
+    q = np.random.default_rng(1).uniform(*model.limits.sampling_bounds()).tolist()
     Rs, ps = generated_fk(model, recs, q)
     placed = {r[2] for r in recs}
     assert li in placed and model.link_index("foot_l") not in placed

@@ -11,7 +11,7 @@ import armik
 
 
 def reachable_target(m, link, rng):
-    q = rng.uniform(m.limits.lower, m.limits.upper)
+    q = rng.uniform(*m.limits.sampling_bounds())
     return m.forward(q)[link][:3, 3]
 
 

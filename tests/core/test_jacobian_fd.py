@@ -50,7 +50,7 @@ def test_builtin_ball_models(name):
     m = armik.load_model(name)
     rng = np.random.default_rng(3)
     for _ in range(3):
-        q = rng.uniform(m.limits.lower, m.limits.upper)
+        q = rng.uniform(*m.limits.sampling_bounds())
         for link in m.link_names:
             point = rng.normal(size=3) * 0.03
             np.testing.assert_allclose(m.point_jacobian(q, link, point),

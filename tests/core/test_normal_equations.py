@@ -30,7 +30,7 @@ def humanoid():
 def hands_problem(seed):
     m = humanoid()
     rng = np.random.default_rng(seed)
-    q = rng.uniform(m.limits.lower, m.limits.upper)
+    q = rng.uniform(*m.limits.sampling_bounds())
     pins = [armik.Pin(lk, rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.5,
                       weight=float(rng.uniform(0.2, 5.0))) for lk in HANDS]
     prob = Problem(m, pins)
@@ -118,7 +118,7 @@ def test_unrolled_spd_solver_stays_finite_on_a_singular_matrix():
 def test_generated_normals_equal_build_for_every_group(name, links):
     m = armik.load_model(name)
     rng = np.random.default_rng(4)
-    q = rng.uniform(m.limits.lower, m.limits.upper)
+    q = rng.uniform(*m.limits.sampling_bounds())
     pins = [armik.Pin(lk, rng.normal(size=3) * 0.02, rng.normal(size=3)) for lk in links]
     prob = Problem(m, pins)
     cols = prob.columns(prob.evaluate(q.tolist()))

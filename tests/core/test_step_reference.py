@@ -44,10 +44,10 @@ def test_step_equals_dense_active_set_reference(case, seed, at_limits):
     name, links = case
     m = armik.load_model(name)
     rng = np.random.default_rng(seed)
-    q = rng.uniform(m.limits.lower, m.limits.upper)
+    q = rng.uniform(*m.limits.sampling_bounds())
     if at_limits:  # some entries exactly at a limit, as after earlier steps (rest: elbows at 0)
         pick = rng.random(m.dof) < 0.4
-        q[pick] = np.where(rng.random(m.dof) < 0.5, m.limits.lower, m.limits.upper)[pick]
+        q[pick] = np.where(rng.random(m.dof) < 0.5, *m.limits.sampling_bounds())[pick]
     poses = m.forward(q)
     pins = [armik.Pin(lk, rng.normal(size=3) * 0.02,
                       poses[lk][:3, 3] + rng.normal(size=3) * float(rng.choice([0.01, 0.1, 0.5])),

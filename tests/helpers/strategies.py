@@ -75,4 +75,4 @@ def models(draw: st.DrawFn, max_links: int = 7, kinds: tuple[JointKind, ...] = A
 def q_within(model: Model, seed: int) -> np.ndarray:
     """A joint vector drawn uniformly within the limits (seeded)."""
     rng = np.random.default_rng(seed)
-    return rng.uniform(model.limits.lower, model.limits.upper)
+    return rng.uniform(*model.limits.sampling_bounds())
