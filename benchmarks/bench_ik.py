@@ -224,6 +224,35 @@ def bench_natural_posture(n: int, seed: int) -> dict[str, float]:
     return {"ok": 100.0 * ok / n, "med_ms": med, "p95_ms": p95, "worst_deg": worst}
 
 
+def bench_crouch(n: int, seed: int) -> dict[str, float]:
+    """Humanoid on its floating root: feet pinned at rest, the pelvis pinned 0.15 m lower (the
+    first case), then random crouches 0.05-0.3 m down with a weight shift of up to 5 cm."""
+    model = armik.load_model("humanoid")
+    q0 = model.rest_pose()
+    rest = model.forward(q0)
+    rng = np.random.default_rng(seed)
+    feet = [armik.Pin(f, (0, 0, 0), rest[f][:3, 3]) for f in ("foot_l", "foot_r")]
+    times = []
+    ok = 0
+    worst_mm = 0.0
+    worst_deg = 0.0
+    for i in range(n):
+        drop = np.array([0.0, 0.0, -0.15]) if i == 0 else np.array(
+            [rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), -rng.uniform(0.05, 0.3)])
+        pins = [*feet, armik.Pin("pelvis", (0, 0, 0), rest["pelvis"][:3, 3] + drop)]
+        t0 = time.perf_counter()
+        res = armik.solve_ik(model, pins, q0)
+        times.append(time.perf_counter() - t0)
+        got = model.forward(res.q)
+        miss = max(float(np.linalg.norm(got[p.link][:3, 3] - p.target)) for p in pins)
+        worst_mm = max(worst_mm, 1e3 * miss)
+        worst_deg = max(worst_deg, _turn_deg(rest["chest"], got["chest"]))
+        ok += res.converged and miss <= 1e-3
+    med, p95 = median_p95(times, 1e3)
+    return {"ok": 100.0 * ok / n, "med_ms": med, "p95_ms": p95, "worst_mm": worst_mm,
+            "worst_deg": worst_deg}
+
+
 def bench_posture_step(reps: int, seed: int) -> tuple[float, float]:
     """One ik_step on the humanoid: four pins and a Posture towards the rest pose."""
     model = armik.load_model("humanoid")
@@ -311,7 +340,10 @@ def main() -> None:
           f"median {r['med_ms']:.2f} ms, p95 {r['p95_ms']:.2f} ms")
     med, p95 = bench_posture_step(max(200, args.reps // 10), args.seed)
     print(f"one ik_step, humanoid, 4 pins + Posture: median {med:.0f} us, p95 {p95:.0f} us")
-    print("crouch (feet pinned, pelvis 0.15 m lower): n/a, the humanoid has no floating root yet")
+    r = bench_crouch(max(20, args.n_pose // 4), args.seed)
+    print(f"crouch (humanoid, feet pinned, pelvis 0.15 m lower, then 0.05-0.3 m with a shift): "
+          f"ok {r['ok']:.1f}% (every pin within 1 mm; worst {r['worst_mm']:.2g} mm, chest turn "
+          f"up to {r['worst_deg']:.1f} deg), median {r['med_ms']:.2f} ms, p95 {r['p95_ms']:.2f} ms")
     end = load_average()
     print(f"load at the end {end:.2f}")
 

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armik.anim.spline import Interpolation
-from armik.core.spec import JointKind
+from armik.core.spec import JointKind, entry_names
 from armik.errors import ConfigError
 
 Array = NDArray[np.float64]
@@ -34,7 +34,7 @@ class JointChannel:
 
     @property
     def nq(self) -> int:
-        """Number of q entries of the joint (1, or 3 for a ball joint)."""
+        """Number of q entries of the joint (1, 3 for a ball joint, 6 for a free one)."""
         return self.kind.nq
 
 
@@ -106,11 +106,11 @@ class Clip:
         return tuple(out)
 
     def entry_names(self) -> tuple[str, ...]:
-        """A name for every q entry: the joint name, with .x/.y/.z for ball components (the
-        same names as the model's ``q_names``)."""
+        """A name for every q entry: the joint name, with .x/.y/.z for ball components and
+        .x/.y/.z/.rx/.ry/.rz for a free joint's (the same names as the model's ``q_names``)."""
         out: list[str] = []
         for j in self.joints:
-            out.extend([j.name] if j.nq == 1 else [f"{j.name}.{'xyz'[c]}" for c in range(j.nq)])
+            out.extend(entry_names(j.name, j.kind))
         return tuple(out)
 
     # ------------------------------------------------------------------ arrays

@@ -37,7 +37,11 @@ def _errors(clip: Clip, Q: Array, P: Array, tol: Array) -> Array:
     units of the per-entry tolerance ``tol`` (so <= 1 means within tolerance)."""
     worst = np.zeros(Q.shape[0])
     for j, sl in zip(clip.joints, clip.joint_slices()):
-        if j.kind is JointKind.BALL:
+        if j.kind is JointKind.FREE:  # the translation entries, then the rotation as a ball's
+            for c in range(sl.start, sl.start + 3):
+                worst = np.maximum(worst, np.abs(Q[:, c] - P[:, c]) / tol[c])
+            sl = slice(sl.start + 3, sl.stop)
+        if j.kind in (JointKind.BALL, JointKind.FREE):
             Ra, Rb = exp_so3_many(Q[:, sl]), exp_so3_many(P[:, sl])
             err = rotation_angle_many(np.einsum("nji,njk->nik", Ra, Rb))
         else:

@@ -21,7 +21,6 @@ from armik.anim.check import LimitKind, first_violation, required_time_scale
 from armik.anim.clip import Clip, Keyframe
 from armik.anim.sampler import ClipSampler
 from armik.anim.spline import Interpolation
-from armik.core.spec import JointKind
 from armik.errors import ArmikError, LimitViolation
 
 Array = NDArray[np.float64]
@@ -48,8 +47,8 @@ def _units(clip: Clip) -> list[tuple[str, float]]:
     """(unit, factor from SI) per q entry: degrees for angles, metres for slides."""
     out: list[tuple[str, float]] = []
     for j in clip.joints:
-        u = ("m", 1.0) if j.kind is JointKind.PRISMATIC else ("deg", math.degrees(1.0))
-        out.extend([u] * j.nq)
+        out.extend(("m", 1.0) if j.kind.is_length(k) else ("deg", math.degrees(1.0))
+                   for k in range(j.nq))
     return out
 
 

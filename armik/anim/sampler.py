@@ -1,7 +1,9 @@
 """Sample a clip: q, q' and q'' at any time. Pure; time is the argument.
 
 Revolute and prismatic entries come from :class:`~armik.anim.spline.CubicSpline`; ball joints
-from :class:`~armik.anim.rotspline.RotationSpline` (rotations, never component-wise). For a ball
+from :class:`~armik.anim.rotspline.RotationSpline` (rotations, never component-wise). A free
+joint (a floating root) is both: its translation [m] three cubic entries, its rotation vector a
+ball's. For a ball
 joint the three q entries are the principal rotation vector [rad] (angle <= pi), and the three
 ``qd`` / ``qdd`` entries are the angular velocity [rad/s] / acceleration [rad/s^2] in the joint
 frame -- the tangent space the core's Jacobian columns and integration use.
@@ -50,6 +52,9 @@ class ClipSampler:
         for j, sl in zip(clip.joints, clip.joint_slices()):
             if j.kind is JointKind.BALL:
                 ball.append(sl.start)
+            elif j.kind is JointKind.FREE:
+                scalar.extend(range(sl.start, sl.start + 3))
+                ball.append(sl.start + 3)
             else:
                 scalar.append(sl.start)
         self._scalar = np.array(scalar, dtype=np.intp)

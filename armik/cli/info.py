@@ -35,6 +35,12 @@ def _limits(model, joint) -> str:  # type: ignore[no-untyped-def]
         return "continuous"
     if joint.kind is JointKind.PRISMATIC:
         text = f"[{lo[0]:.4g}, {hi[0]:.4g}] m"
+    elif joint.kind is JointKind.FREE:
+        parts = [f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo[:3], hi[:3])]
+        rot = [f"[{math.degrees(a):.4g}, {math.degrees(b):.4g}]" for a, b in zip(lo[3:], hi[3:])]
+        unbounded = all(math.isinf(v) for v in (*lo[3:], *hi[3:]))
+        text = (" x ".join(parts) + " m, rotation "
+                + ("unbounded" if unbounded else " x ".join(rot) + " deg"))
     else:
         parts = [f"[{math.degrees(a):.4g}, {math.degrees(b):.4g}]" for a, b in zip(lo, hi)]
         text = " x ".join(parts) + " deg"
@@ -42,6 +48,8 @@ def _limits(model, joint) -> str:  # type: ignore[no-untyped-def]
     if math.isfinite(vel):
         unit = "m/s" if joint.kind is JointKind.PRISMATIC else "deg/s"
         shown = vel if joint.kind is JointKind.PRISMATIC else math.degrees(vel)
+        if joint.kind is JointKind.FREE:
+            unit, shown = "m/s and rad/s", vel
         text += f", <= {shown:.4g} {unit}"
     return text
 
@@ -88,7 +96,17 @@ def format_tree(model) -> list[str]:  # type: ignore[no-untyped-def]
         j, depth = stack.pop()
         joint_lines(j, depth)
         stack.extend((c, depth + 1) for c in reversed(by_parent.get(j.child, [])))
+    lines.append(q_layout(model))
     return lines
+
+
+def q_layout(model) -> str:  # type: ignore[no-untyped-def]
+    """The q layout line: every entry's name in q order, with its unit ([m] or [rad])."""
+    unit = []
+    for j in model.joints:
+        unit += ["m" if j.kind.is_length(k) else "rad" for k in range(j.kind.nq)]
+    parts = [f"{n} [{u}]" for n, u in zip(model.q_names, unit)]
+    return f"q layout ({model.dof}): " + (", ".join(parts) if parts else "empty")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -28,7 +28,6 @@ from armik.anim.replay import Limits, fit_clip, plan_replay
 from armik.anim.spline import Interpolation
 from armik.cli.hardware import bus_port, load_config, sigterm_as_interrupt
 from armik.control.io import LinkStatus
-from armik.core.spec import JointKind
 from armik.errors import ArmikError, BusError, ConfigError, UnknownNameError
 from armik.hardware.arm import Arm
 from armik.hardware.config import check_against_model
@@ -286,8 +285,8 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
     model = armik.load_model(cfg.bus.model)
     q_index = servo_q_index(cfg, model)
     template = empty_clip(model, name or output.stem, Interpolation(interpolation))
-    tol = np.array([tol_m if j.kind is JointKind.PRISMATIC else math.radians(tol_deg)
-                    for j in template.joints for _ in range(j.nq)])
+    tol = np.array([tol_m if j.kind.is_length(k) else math.radians(tol_deg)
+                    for j in template.joints for k in range(j.nq)])
     period = 1.0 / cfg.bus.stream_hz
     times: list[float] = []
     poses: list[np.ndarray] = []

@@ -1,8 +1,10 @@
-"""The entries of q as a posing UI sees them: one per revolute / prismatic joint, three per ball.
+"""The entries of q as a posing UI sees them: one per revolute / prismatic joint, three per ball,
+six per free joint (its translation x, y, z [m], then its rotation vector rx, ry, rz [rad]).
 
 Each :class:`QEntry` knows its index in q, its joint, kind, label and the range a slider or a
-key press may move it in (the joint limits; a revolute joint without limits gets +-180 deg, a
-prismatic one +-1 m, so a slider always has ends).
+key press may move it in (the joint limits; an angle without limits gets +-180 deg, a length
++-1 m, so a slider always has ends). Labels are the model's q names (``pelvis.x``,
+``pelvis.rz``).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from armik.core.spec import JointKind
+from armik.core.spec import JointKind, entry_names
 
 STEP_ANGLE = math.radians(2.0)  # [rad] per key press (Shift: a tenth)
 STEP_LENGTH = 0.005  # [m] per key press (Shift: a tenth)
@@ -33,11 +35,18 @@ class QEntry:
     upper: float
     limited: bool
     wraps: bool
+    length: bool = False
+
+    @property
+    def value_kind(self) -> JointKind:
+        """The kind whose unit the entry has: PRISMATIC for a length [m] (a prismatic joint, a
+        free joint's translation), else the joint's kind (an angle [rad])."""
+        return JointKind.PRISMATIC if self.length else self.kind
 
     @property
     def step(self) -> float:
-        """Change per key press: STEP_LENGTH [m] for a prismatic entry, else STEP_ANGLE [rad]."""
-        return STEP_LENGTH if self.kind is JointKind.PRISMATIC else STEP_ANGLE
+        """Change per key press: STEP_LENGTH [m] for a length, else STEP_ANGLE [rad]."""
+        return STEP_LENGTH if self.length else STEP_ANGLE
 
     def clamp(self, value: float) -> float:
         """``value`` kept in range: wrapped into [-pi, pi) for full-turn joints, else clipped."""
@@ -51,6 +60,7 @@ def q_entries(model: Any) -> tuple[QEntry, ...]:
     lower = np.asarray(model.limits.lower, dtype=np.float64)
     upper = np.asarray(model.limits.upper, dtype=np.float64)
     wraps = getattr(model.limits, "wraps", None)
+    names = getattr(model, "q_names", None)
     out = []
     for joint in model.joints:
         n = joint.kind.nq
@@ -58,16 +68,17 @@ def q_entries(model: Any) -> tuple[QEntry, ...]:
             continue
         sl = model.joint_slice(joint.name)
         for k, i in enumerate(range(sl.start, sl.start + n)):
-            label = joint.name if n == 1 else f"{joint.name}.{'xyz'[k]}"
+            label = names[i] if names is not None else entry_names(joint.name, joint.kind)[k]
             lo, hi = float(lower[i]), float(upper[i])
             limited = math.isfinite(lo) and math.isfinite(hi)
-            default = 1.0 if joint.kind is JointKind.PRISMATIC else math.pi
+            length = joint.kind.is_length(k)
+            default = 1.0 if length else math.pi
             if not math.isfinite(lo):
                 lo = -default
             if not math.isfinite(hi):
                 hi = default
             w = bool(wraps[i]) if wraps is not None else bool(joint.wraps)
-            out.append(QEntry(i, joint.name, joint.kind, label, lo, hi, limited, w))
+            out.append(QEntry(i, joint.name, joint.kind, label, lo, hi, limited, w, length))
     return tuple(out)
 
 

@@ -5,7 +5,11 @@ loader checks both against the model, the key times, and every value against the
 Every problem is one line naming the file and the field. Saves are atomic (temp file in the same
 directory, fsync, ``os.replace``): a crash leaves the old file or the new one, never half a file.
 
-Values are SI: [rad] for revolute joints and ball rotation vectors, [m] for prismatic joints.
+Values are SI: [rad] for revolute joints and ball rotation vectors, [m] for prismatic joints;
+a free joint (a floating root) takes six, ``[x, y, z, rx, ry, rz]``: its translation [m] and its
+rotation vector [rad]. A clip that does not list a model's free joint (one written before the
+model had a floating root) keeps that joint at its rest pose; every other movable joint must be
+listed.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from numpy.typing import NDArray
 from armik import data
 from armik.anim.clip import Clip, JointChannel, Keyframe
 from armik.anim.spline import Interpolation
-from armik.core.spec import JointKind, JointSpec
+from armik.core.spec import JointKind, JointSpec, entry_names
 from armik.errors import ConfigError, UnknownNameError
 from armik.model.fields import ANGLE, LENGTH, NAME_MAX, TIME, Fields, check_name, show
 from armik.model.files import parse_toml, read_text, write_atomic
@@ -112,7 +116,8 @@ def _parse(doc: dict[str, Any], model: ModelLike | None, path: Path) -> Clip:
     raw_keys = doc.get("keys", [])
     if not isinstance(raw_keys, list) or not all(isinstance(k, dict) for k in raw_keys):
         raise err("keys", "must be an array of tables [[keys]]")
-    keys = [_key(i, k, order, template, path) for i, k in enumerate(raw_keys)]
+    rest = np.clip(0.0, model.limits.lower, model.limits.upper).tolist()  # an unlisted root
+    keys = [_key(i, k, order, template, path, rest) for i, k in enumerate(raw_keys)]
     try:
         clip = Clip(template.model, template.joints, tuple(keys), template.interpolation, name)
     except ConfigError as e:
@@ -146,7 +151,8 @@ def _joint_order(raw: Any, template: Clip, path: Path) -> list[int]:
         if names.index(n) in order:
             raise ConfigError(f"joint '{n}' is listed twice", path=path, field=f"joints[{i}]")
         order.append(names.index(n))
-    missing = [n for k, n in enumerate(names) if k not in order]
+    missing = [n for k, n in enumerate(names)
+               if k not in order and template.joints[k].kind is not JointKind.FREE]
     if missing:
         raise ConfigError(f"does not list joint(s) {', '.join(missing)} of model "
                           f"'{template.model}'", path=path, field="joints",
@@ -154,7 +160,8 @@ def _joint_order(raw: Any, template: Clip, path: Path) -> list[int]:
     return order
 
 
-def _key(i: int, raw: dict[str, Any], order: list[int], template: Clip, path: Path) -> Keyframe:
+def _key(i: int, raw: dict[str, Any], order: list[int], template: Clip, path: Path,
+         rest: list[float]) -> Keyframe:
     where = f"keys[{i}]"
     f = Fields(raw, path, where)
     f.check_keys(KEY_KEYS)
@@ -165,7 +172,7 @@ def _key(i: int, raw: dict[str, Any], order: list[int], template: Clip, path: Pa
         raise ConfigError(f"has {n} entries, the clip lists {len(order)} joints", path=path,
                           field=f"{where}.q", hint="one entry per name in 'joints', in that order")
     slices = template.joint_slices()
-    values = [0.0] * template.dof
+    values = list(rest)  # every listed joint's entries are replaced below
     for c, (k, v) in enumerate(zip(order, q)):
         chan = template.joints[k]
         field = f"q[{c}]"
@@ -175,6 +182,12 @@ def _key(i: int, raw: dict[str, Any], order: list[int], template: Clip, path: Pa
                 raise f.error(field, f"ball joint '{chan.name}' needs a rotation vector "
                               f"[x, y, z] [rad], got {show(v)}")
             comps = [f.value(field, x, bound, what=f"joint '{chan.name}'") for x in v]
+        elif chan.kind is JointKind.FREE:
+            if not (isinstance(v, list) and len(v) == 6 and all(_number(x) for x in v)):
+                raise f.error(field, f"free joint '{chan.name}' needs [x, y, z, rx, ry, rz] "
+                              f"(translation [m], rotation vector [rad]), got {show(v)}")
+            comps = [f.value(field, x, LENGTH if e < 3 else ANGLE, what=f"joint '{chan.name}'")
+                     for e, x in enumerate(v)]
         else:
             if not _number(v):
                 raise f.error(field, f"joint '{chan.name}' needs a number, got {show(v)}")
@@ -199,8 +212,9 @@ def _check_limits(clip: Clip, model: ModelLike, order: list[int], path: Path) ->
         e = int(np.argmax(bad))
         k = next(k for k, sl in enumerate(slices) if sl.start <= e < sl.stop)
         chan = clip.joints[k]
-        unit = "m" if chan.kind is JointKind.PRISMATIC else "rad"
-        comp = "" if chan.nq == 1 else f" component {'xyz'[e - slices[k].start]}"
+        unit = "m" if chan.kind.is_length(e - slices[k].start) else "rad"
+        comp = ("" if chan.nq == 1 else
+                f" component {entry_names('', chan.kind)[e - slices[k].start][1:]}")
         raise ConfigError(
             f"joint '{chan.name}'{comp} = {q[e]:.6g} {unit} at t = {key.time:.6g} s is outside "
             f"its limits [{lo[e]:.6g}, {hi[e]:.6g}] {unit}", path=path,
@@ -218,7 +232,8 @@ def dumps_clip(clip: Clip) -> str:
     """The clip as clip-format TOML text (floats written exactly, so a round trip is lossless)."""
     lines = [
         "# armik clip: keyframes for one model; format described in docs/clip_format.md.",
-        "# Units: rad (revolute joints, ball rotation vectors), m (prismatic joints), s (t).",
+        "# Units: rad (revolute joints, ball rotation vectors), m (prismatic joints), s (t);",
+        "# a free joint: [x, y, z] m then a rotation vector [rx, ry, rz] rad.",
         f'format = "{FORMAT}"',
         f"version = {VERSION}",
         f"model = {_toml_str(clip.model)}",

@@ -7,7 +7,9 @@
     "spine.x" = 0.0
     elbow_r = 1.2
 
-Entries left out keep the model's rest value; unknown names are errors with suggestions.
+Entries left out keep the model's rest value (so a pose saved before the humanoid had its
+floating root, without ``pelvis.x`` ... ``pelvis.rz``, stands where it always stood); unknown
+names are errors with suggestions.
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ def read_pose(path: str | Path, model: Model) -> np.ndarray:
 
 def format_pose(model: Model, q: np.ndarray) -> str:
     """The text of a pose file holding ``q`` (every entry, model order, repr precision)."""
-    lines = [f"model = {_quote(model.name)}", "", "[q]  # [rad], prismatic [m]"]
+    lines = [f"model = {_quote(model.name)}", "",
+             "[q]  # [rad]; [m] for prismatic joints and a free joint's x, y, z"]
     for name, v in zip(model.q_names, np.asarray(q, dtype=np.float64)):
         if not math.isfinite(float(v)):
             raise ConfigError(f"q entry {name} is not finite", field=name)

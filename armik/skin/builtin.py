@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from armik.core.spec import DEFAULT_COLOR, Geometry, JointSpec, ShapeKind
+from armik.core.spec import DEFAULT_COLOR, Geometry, JointKind, JointSpec, ShapeKind
 from armik.skin.blend import MAX_INFLUENCES, Influences, Skin, SkinMethod
 from armik.skin.bones import (
     ELONGATED,
@@ -168,7 +168,9 @@ def generate_skin(model: SkinnableModel, *, method: SkinMethod = SkinMethod.LINE
     _, centres, axes, halves = bone_cores(model, poses)
     index = {n: i for i, n in enumerate(names)}
     kids = child_joints(model)
-    parent = {j.child: j.parent for j in model.joints}
+    # a part blends with its parent link, but not across a free joint: a floating root's skin
+    # follows the root alone, never the world it hangs from
+    parent = {j.child: j.parent for j in model.joints if j.kind is not JointKind.FREE}
     parts: list[tuple[TriMesh, list[str]]] = []
     in_chain: set[str] = set()
     segments = {n: (seg_a[i], seg_b[i]) for i, n in enumerate(names)}

@@ -41,7 +41,8 @@ def hud_lines(session: Any, fps: float | None = None) -> list[str]:
     sel = []
     entry = s.selected_entry()
     if entry is not None:
-        sel.append(f"{entry.label} = {format_joint_value(entry.kind, float(s.q[entry.index]))}")
+        value = format_joint_value(entry.value_kind, float(s.q[entry.index]))
+        sel.append(f"{entry.label} = {value}")
     if s.selected_link is not None:
         sel.append(f"link {s.selected_link}")
     if s.selected_pin is not None and s.selected_pin < n:

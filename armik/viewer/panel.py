@@ -197,7 +197,7 @@ def _joint_row(ui: Any, session: Any, pos: int) -> None:
     from imgui_bundle import imgui
 
     e = session.entries[pos]
-    fmt, scale, lo, hi = slider_format(e.kind, e.lower, e.upper)
+    fmt, scale, lo, hi = slider_format(e.value_kind, e.lower, e.upper)
     selected = pos == session.selected
     imgui.table_next_row()
     imgui.table_set_column_index(0)
@@ -219,9 +219,9 @@ def _joint_row(ui: Any, session: Any, pos: int) -> None:
     else:
         imgui.text(shown)
     if imgui.is_item_hovered():  # the full name (a very long one is shortened in the row)
-        imgui.set_tooltip(f"{e.label}: {limits_text(e.kind, e.lower, e.upper)}")
+        imgui.set_tooltip(f"{e.label}: {limits_text(e.value_kind, e.lower, e.upper)}")
     imgui.table_set_column_index(2)
-    imgui.text_colored(imgui.ImVec4(*DIM), limits_text(e.kind, e.lower, e.upper))
+    imgui.text_colored(imgui.ImVec4(*DIM), limits_text(e.value_kind, e.lower, e.upper))
     if active:
         session.selected = pos
         # the row is under the cursor already: scrolling it to the middle would move the

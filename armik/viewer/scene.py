@@ -101,8 +101,10 @@ def joint_axis_segments(model: Any, poses: dict[str, np.ndarray], length: float)
 
 
 def bone_segments(model: Any, poses: dict[str, np.ndarray]) -> np.ndarray:
-    """Segments (N x 2 x 3) from each joint's parent link origin to its child link origin."""
-    segs = [[poses[j.parent][:3, 3], poses[j.child][:3, 3]] for j in model.joints]
+    """Segments (N x 2 x 3) from each joint's parent link origin to its child link origin; none
+    for a free joint (a floating root hangs from the world by no bone)."""
+    segs = [[poses[j.parent][:3, 3], poses[j.child][:3, 3]] for j in model.joints
+            if j.kind is not JointKind.FREE]
     return np.asarray(segs, dtype=np.float64).reshape(-1, 2, 3)
 
 

@@ -117,7 +117,8 @@ def lens_shifts(size: tuple[int, int], area: FreeArea) -> tuple[float, float]:
 
 def sample_poses(model: Any, n: int = 12, seed: int = 0) -> list[np.ndarray]:
     """The rest pose and ``n`` poses drawn uniformly within the joint limits (unlimited
-    joints: one turn, unlimited prismatic: +-0.1 m), reproducibly from ``seed``."""
+    joints: one turn, unlimited prismatic: +-0.1 m), reproducibly from ``seed``. A floating
+    root (free joint) stays at rest: the figure is framed where it stands, moving its limbs."""
     rest = np.asarray(model.rest_pose(), dtype=np.float64)
     if getattr(model, "limits", None) is None:  # a bare kinematic stand-in: its rest pose
         return [rest]
@@ -129,6 +130,10 @@ def sample_poses(model: Any, n: int = 12, seed: int = 0) -> list[np.ndarray]:
             span[model.joint_slice(j.name)] = 0.1
     lo = np.where(np.isfinite(lo), lo, rest - span)
     hi = np.where(np.isfinite(hi), hi, rest + span)
+    for j in model.joints:
+        if j.kind is JointKind.FREE:
+            s = model.joint_slice(j.name)
+            lo[s] = hi[s] = rest[s]
     rng = np.random.default_rng(seed)
     return [rest] + [rng.uniform(lo, hi) for _ in range(n)]
 

@@ -52,6 +52,33 @@ def test_natural_posture_feet_planted_hand_above_the_shoulder(capsys, tmp_path):
     np.testing.assert_allclose(json.loads(out)["q"], q, atol=1e-9)
 
 
+def test_crouch_feet_planted_pelvis_lower(capsys):
+    """``armik pose humanoid`` with both feet pinned and the pelvis pinned 0.15 m lower: every
+    pin within 1 mm, and it is the posing session's settled pose."""
+    m = armik.load_model("humanoid")
+    rest = m.forward(m.rest_pose())
+    low = rest["pelvis"][:3, 3] - np.array([0.0, 0.0, 0.15])
+    pins = [("foot_l", rest["foot_l"][:3, 3]), ("foot_r", rest["foot_r"][:3, 3]),
+            ("pelvis", low)]
+    argv = [a for link, p in pins for a in ("--pin", f"{link}={_fmt(p)}")]
+    status, out, err = _run(capsys, "humanoid", *argv, "--json")
+    assert status == 0 and err == ""
+    doc = json.loads(out)
+    assert doc["converged"] is True
+    assert [t["link"] for t in doc["tasks"]] == ["foot_l", "foot_r", "pelvis"]
+    assert all(t["error"] <= 1e-3 for t in doc["tasks"])
+    q = np.array(doc["q"])
+    got = m.forward(q)
+    for link, p in pins:
+        assert np.linalg.norm(got[link][:3, 3] - p) <= 1e-3, link
+    assert doc["q_names"][:3] == ["pelvis.x", "pelvis.y", "pelvis.z"]
+    assert doc["q"][2] == pytest.approx(-0.15, abs=1e-6)
+    s = PosingSession(["humanoid"])
+    s.pins.extend(armik.Pin(link, (0, 0, 0), p) for link, p in pins)
+    s.settle()
+    np.testing.assert_array_equal(s.q, q)
+
+
 def test_the_cli_pose_is_the_sessions_settled_pose(capsys):
     target = (0.2, 0.05, 0.05)
     status, out, _ = _run(capsys, "desk_arm", "--pin", f"end_effector_link={_fmt(target)}",

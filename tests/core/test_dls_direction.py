@@ -39,7 +39,7 @@ def test_direction_equals_dense_normal_equations(name, links):
     m = armik.load_model(name)
     rng = np.random.default_rng(5)
     for trial in range(4):
-        q = rng.uniform(m.limits.lower, m.limits.upper)
+        q = rng.uniform(*m.limits.sampling_bounds())
         pins = [armik.Pin(lk, rng.normal(size=3) * 0.02, rng.normal(size=3) * 0.3,
                           weight=float(rng.uniform(0.2, 4.0))) for lk in links]
         prob = Problem(m, pins)
@@ -55,7 +55,18 @@ def test_direction_equals_dense_normal_equations(name, links):
 
 
 def test_independent_pins_split_into_groups():
+    """On the humanoid with its pelvis fixed, the hands share the spine and the feet nothing:
+    three groups. On its floating root every pin moves the root: one group."""
+    from dataclasses import replace
+
+    from armik.core.spec import JointKind
+
     m = armik.load_model("humanoid")
     pins = [armik.Pin(lk, (0, 0, 0), (0, 0, 0)) for lk in ("hand_l", "hand_r", "foot_l",
                                                             "foot_r")]
-    assert sorted(map(sorted, Problem(m, pins).st.components)) == [[0, 1], [2], [3]]
+    assert sorted(map(sorted, Problem(m, pins).st.components)) == [[0, 1, 2, 3]]
+    fixed = armik.Model(replace(m.spec, joints=tuple(
+        replace(j, kind=JointKind.FIXED, lower=(), upper=()) if j.kind is JointKind.FREE else j
+        for j in m.spec.joints)))
+    assert fixed.dof == m.dof - 6
+    assert sorted(map(sorted, Problem(fixed, pins).st.components)) == [[0, 1], [2], [3]]

@@ -217,3 +217,31 @@ def _below(model, roots):
         if j.parent in out:
             out.add(j.child)
     return out
+
+
+def test_sampling_bounds_close_unbounded_sides_only():
+    m = floating(lower=(-0.2, -INF, 1.0, -INF, -INF, -INF), upper=(0.2, 0.5, INF, INF, INF, INF))
+    lo, hi = m.limits.sampling_bounds()
+    np.testing.assert_array_equal(lo[:6], [-0.2, 0.5 - 2 * math.pi, 1.0, -math.pi, -math.pi,
+                                           -math.pi])
+    np.testing.assert_array_equal(hi[:6], [0.2, 0.5, 1.0 + 2 * math.pi, math.pi, math.pi,
+                                           math.pi])
+    np.testing.assert_array_equal(lo[6:], m.limits.lower[6:])  # finite limits untouched
+    np.testing.assert_array_equal(hi[6:], m.limits.upper[6:])
+
+
+def test_restarts_keep_what_no_task_moves_and_the_root_where_it_stood():
+    """The right hand pinned out of reach (the root stops at its 2 m translation limit): the
+    solve restarts, yet the left arm and the legs, which no task moves, keep their start
+    values exactly, and the result is the closest point within limits."""
+    m = armik.load_model("humanoid")
+    q0 = m.rest_pose()
+    q0[m.joint_slice("shoulder_l")] = (0.3, -0.2, 0.1)
+    q0[m.joint_slice("knee_r")] = 0.4
+    res = armik.solve_ik(m, [armik.Pin("hand_r", (0, 0, 0), (4.0, 0.0, 1.0))], q0)
+    assert not res.converged and res.restarts >= 1
+    assert m.limits.contains(res.q)
+    moved = set(m.moving_entries("hand_r"))
+    still = [k for k in range(m.dof) if k not in moved]
+    np.testing.assert_array_equal(res.q[still], q0[still])
+    assert res.q[0] == pytest.approx(2.0, abs=1e-9)  # the root went as far as it may

@@ -20,7 +20,12 @@ def test_every_builtin_loads_and_has_geometry():
         m = armik.load_model(name)
         assert m.name == name
         assert len(m.joint_names) >= 2
-        assert all(lk.geometry for lk in m.links), name
+        # every link is drawn, but a floating figure's root link: the world it hangs from
+        floating = any(j.kind is JointKind.FREE for j in m.joints)
+        empty = [lk.name for lk in m.links if not lk.geometry]
+        assert empty == (["world"] if floating else []), name
+        if floating:
+            assert m.link_names[0] == "world"
         assert m.limits.contains(m.rest_pose())
         assert np.all(np.isfinite(m.forward_array(m.rest_pose())))
 
@@ -50,19 +55,33 @@ def test_hand_structure():
 
 def test_humanoid_structure():
     m = armik.load_model("humanoid")
-    assert m.dof >= 30
-    assert m.link_names[0] == "pelvis"
+    assert m.dof == 39
+    # a floating root: the world link, then the pelvis on a free joint (6 entries first in q)
+    assert m.link_names[:2] == ("world", "pelvis")
+    assert m.joint("pelvis").kind is JointKind.FREE and m.joint_slice("pelvis") == slice(0, 6)
+    assert m.q_names[:6] == ("pelvis.x", "pelvis.y", "pelvis.z", "pelvis.rx", "pelvis.ry",
+                             "pelvis.rz")
     for j in ("spine", "neck", "shoulder_l", "shoulder_r", "hip_l", "hip_r"):
         assert m.joint(j).kind is JointKind.BALL
     for j in ("elbow_l", "elbow_r", "knee_l", "knee_r"):
         assert m.joint(j).kind is JointKind.REVOLUTE
     for lk in ("hand_l", "hand_r", "foot_l", "foot_r", "head"):
         m.link_index(lk)
-    # standing: the root (pelvis) frame is the world origin, so the pelvis body is drawn at its
-    # world height; feet near the ground, hips below the chest, head on top
+    # standing: the pelvis frame sits at the pelvis centre 0.98 m up, its body drawn there;
+    # feet near the ground, hips below the chest, head on top
     P = m.forward(m.rest_pose())
-    pelvis_z = m.links[0].geometry[0].xyz[2]
+    np.testing.assert_allclose(P["pelvis"][:3, 3], (0.0, 0.0, 0.98), atol=1e-15)
+    pelvis_z = P["pelvis"][2, 3] + m.links[1].geometry[0].xyz[2]
+    assert pelvis_z == 0.98
     assert P["foot_l"][2, 3] < 0.2 < P["thigh_l"][2, 3] < pelvis_z + 0.1 < P["head"][2, 3]
+    # moving the root moves the whole figure rigidly
+    q = m.rest_pose()
+    q[:6] = (0.3, -0.2, 0.1, 0.0, 0.0, math.pi / 2)
+    Q = m.forward(q)
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    for lk in ("head", "hand_l", "foot_r"):
+        want = (0.3, -0.2, 1.08) + turn @ (P[lk][:3, 3] - (0.0, 0.0, 0.98))
+        np.testing.assert_allclose(Q[lk][:3, 3], want, atol=1e-12)
 
 
 def test_desk_arm_is_openmanipulator_x():

@@ -117,3 +117,21 @@ def test_urdf_floating_below_the_root_is_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"floaty\.urdf: joint 'float'\.parent: free joint "
                                           r"'float' hangs from link 'tip'"):
         armik.load_model(p)
+
+
+def test_pose_files_carry_the_root_and_old_ones_keep_it_at_rest(tmp_path):
+    from armik.model.posefile import read_pose, write_pose
+
+    m = armik.load_model("humanoid")
+    q = m.rest_pose()
+    q[:6] = (0.1, -0.2, -0.15, 0.05, -0.1, 1.0)
+    q[m.joint_slice("knee_l")] = 1.2
+    p = write_pose(tmp_path / "crouch.toml", m, q)
+    text = p.read_text()
+    assert '"pelvis.x" = 0.1\n' in text and '"pelvis.rz" = 1.0\n' in text
+    np.testing.assert_array_equal(read_pose(p, m), q)
+    old = tmp_path / "old.toml"
+    old.write_text('model = "humanoid"\n[q]\nknee_l = 0.5\n"spine.y" = 0.1\n')
+    got = read_pose(old, m)
+    np.testing.assert_array_equal(got[:6], np.zeros(6))
+    assert got[m.joint_slice("knee_l")][0] == 0.5

@@ -28,9 +28,16 @@ def test_info_prints_the_tree(capsys):
 
 def test_info_ball_and_continuous(capsys):
     assert main(["info", "humanoid"]) == 0
-    text = capsys.readouterr().out
-    assert "33 DOF" in text
-    assert "+- shoulder_l [ball] [-30, 170] x [-170, 60] x [-90, 90] deg q[9:12]" in text
+    out = capsys.readouterr().out.splitlines()
+    text = "\n".join(out)
+    assert "39 DOF" in out[0]
+    assert out[1] == "world (root, no geometry)"
+    assert out[2] == ("  +- pelvis [free] [-2, 2] x [-2, 2] x [-0.9, 0.5] m, rotation unbounded "
+                      "q[0:6]")
+    assert "+- shoulder_l [ball] [-30, 170] x [-170, 60] x [-90, 90] deg q[15:18]" in text
+    assert out[-1].startswith("q layout (39): pelvis.x [m], pelvis.y [m], pelvis.z [m], "
+                              "pelvis.rx [rad], pelvis.ry [rad], pelvis.rz [rad], spine.x [rad], ")
+    assert out[-1].endswith(", ankle_roll_r [rad]")
     assert main(["info", "planar3"]) == 0
     assert "+- j1 [continuous axis (0, 0, 1)] continuous" in capsys.readouterr().out
 

@@ -90,8 +90,10 @@ def builtin(request):
 
 
 def _random_q(model, seed):
+    """Uniform within the limits; an unbounded entry (the humanoid's floating root turns
+    freely) within [-pi, pi]: the skin must follow the root wherever it is turned."""
     rng = np.random.default_rng(seed)
-    lo, hi = model.limits.lower, model.limits.upper
+    lo, hi = model.limits.sampling_bounds()
     return lo + rng.random(model.dof) * (hi - lo)
 
 
@@ -144,3 +146,21 @@ def test_builtin_hand_fingers_follow_only_their_finger_and_the_palm():
         assert mine.sum() > 100
         used = set(bones[np.unique(inf.indices[mine][inf.weights[mine] > 0])])
         assert used <= {f"{f}_1", f"{f}_2", f"{f}_3", f"{f}_tip", "palm"}, (f, used)
+
+
+def test_humanoid_skin_follows_its_floating_root_rigidly():
+    """Moving only the floating root (pelvis 0.3 m forward, 0.2 m right, 0.1 m up, turned 90
+    deg about z) moves every skin vertex by that same rigid motion about the pelvis centre."""
+    import armik
+    from armik.skin.builtin import builtin_skin
+
+    model = armik.load_model("humanoid")
+    skin = builtin_skin(model)
+    q = model.rest_pose()
+    q[model.joint_slice("pelvis")] = (0.3, -0.2, 0.1, 0.0, 0.0, np.pi / 2)
+    P, N = skin.deform(model.forward_array(q))
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    centre = np.array([0.0, 0.0, 0.98])
+    want = (skin.vertices - centre) @ turn.T + centre + (0.3, -0.2, 0.1)
+    np.testing.assert_allclose(P, want, atol=1e-9)
+    np.testing.assert_allclose(N, skin.normals @ turn.T, atol=1e-9)

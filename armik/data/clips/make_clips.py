@@ -11,7 +11,9 @@ Every clip is made with the public armik API, so it is reproducible and checked 
   towards the tip, two full periods.
 * ``hand_count.toml``: the hand counts one to five from a fist, one finger per second.
 * ``humanoid_wave.toml``: the humanoid waves with its right hand while swaying; both feet are
-  pinned (IK pins on the feet, targets = their rest positions) at every key.
+  pinned (IK pins on the feet, targets = their rest positions) at every key, and the floating
+  root (the pelvis) is held at rest (a Pin and an Orient on it), so the legs stand still and the
+  feet stay put between the keys too (the spine sways, not the hips).
 """
 
 from __future__ import annotations
@@ -148,6 +150,8 @@ def humanoid_wave() -> object:
     poses = model.forward(rest)
     feet = [armik.Pin(f, (0.0, 0.0, 0.0), poses[f][:3, 3]) for f in ("foot_l", "foot_r")]
     head0 = poses["head"][:3, 3]
+    hips = [armik.Pin("pelvis", (0.0, 0.0, 0.0), poses["pelvis"][:3, 3]),  # the root at rest
+            armik.Orient("pelvis", poses["pelvis"][:3, :3])]
     clip = empty_clip(model, "wave", Interpolation.MONOTONE)  # the elbow rests at its limit
     clip = clip.with_key(0.0, rest).with_key(0.4, rest)
     q = rest
@@ -157,10 +161,10 @@ def humanoid_wave() -> object:
         hand = np.array([0.10, -0.40 + 0.09 * sway, 1.66])
         elbow = np.array([0.06, -0.40, 1.42])
         head = head0 + np.array([0.0, 0.03 + 0.01 * sway, -0.005])  # lean away from the arm
-        pins = [armik.Pin("hand_r", (0.0, 0.0, 0.0), hand), *feet,
+        pins = [armik.Pin("hand_r", (0.0, 0.0, 0.0), hand), *feet, *hips,
                 armik.Pin("head", (0.0, 0.0, 0.0), head, weight=0.3),
                 armik.Pin("forearm_r", (0.0, 0.0, 0.0), elbow, weight=0.3)]
-        q = _solve(model, pins, q, f"humanoid at t={t:.1f}", tol=1e-4, exact=3)
+        q = _solve(model, pins, q, f"humanoid at t={t:.1f}", tol=1e-4, exact=5)
         clip = clip.with_key(float(t), q)
     return clip.with_key(7.4, rest).with_key(7.8, rest)
 
