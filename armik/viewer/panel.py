@@ -174,7 +174,7 @@ def _joint_sliders(ui: Any, session: Any) -> None:
         return
     entries = session.entries
     widths = joint_columns(
-        [e.label for e in entries], [limits_text(e.kind, e.lower, e.upper) for e in entries],
+        [e.label for e in entries], [limits_text(e.value_kind, e.lower, e.upper) for e in entries],
         imgui.get_content_region_avail().x, lambda t: imgui.calc_text_size(t).x,
     )
     ui.joint_name_width = widths[1]
