@@ -113,6 +113,8 @@ class PinStep:
                 jm = pin.JointModelPrismaticUnaligned(ax)
             elif j.kind is JointKind.BALL:
                 jm = pin.JointModelSpherical()
+            elif j.kind is JointKind.FREE:  # translation in the joint frame, then the turn
+                jm = pin.JointModelFreeFlyer()
             else:
                 raise ValueError(f"joint kind {j.kind} has no pinocchio counterpart here")
             jid = pm.addJoint(pj, jm, M, j.name)
@@ -127,12 +129,12 @@ class PinStep:
         self.pd = pm.createData()
         lo, hi = np.full(pm.nq, -np.inf), np.full(pm.nq, np.inf)
         for kind, qi, iq, _n in self.q_index:
-            if kind is not JointKind.BALL:
+            if kind not in (JointKind.BALL, JointKind.FREE):
                 lo[iq], hi[iq] = model.limits.lower[qi], model.limits.upper[qi]
         self.lo, self.hi = lo, hi
         self.links = list(links)
         rng = np.random.default_rng(1)
-        q = rng.uniform(model.limits.lower, model.limits.upper)
+        q = rng.uniform(*model.limits.sampling_bounds())
         pin.framesForwardKinematics(pm, self.pd, self.q(q))
         poses = model.forward(q)
         for lk, fid in zip(links, self.fids):
@@ -140,12 +142,16 @@ class PinStep:
                 raise AssertionError(f"pinocchio model of {model.name} disagrees at {lk}")
 
     def q(self, q_armik: np.ndarray) -> np.ndarray:
-        """pinocchio's q (unit quaternions x, y, z, w for ball joints) of armik's q."""
+        """pinocchio's q (unit quaternions x, y, z, w for ball joints; translation then that
+        quaternion for a free joint) of armik's q."""
         out = np.zeros(self.pm.nq)
         for kind, qi, iq, n in self.q_index:
             if kind is JointKind.BALL:
                 R = exp_so3(q_armik[qi:qi + 3])
                 out[iq:iq + 4] = self.pin.Quaternion(R).coeffs()
+            elif kind is JointKind.FREE:  # (x, y, z, qx, qy, qz, qw)
+                out[iq:iq + 3] = q_armik[qi:qi + 3]
+                out[iq + 3:iq + 7] = self.pin.Quaternion(exp_so3(q_armik[qi + 3:qi + 6])).coeffs()
             else:
                 out[iq:iq + n] = q_armik[qi:qi + n]
         return out
