@@ -27,7 +27,7 @@ COMMANDS = dict(_commands(build_parser()))
 def test_every_command_is_listed():
     assert {" ".join(c) for c in COMMANDS} == {
         "info", "view", "pose", "ports", "scan", "setup-motors", "calibrate", "mirror", "demo",
-        "render", "replay", "record", "sim", "skin", "skin export", "skin check",
+        "serve", "render", "replay", "record", "sim", "skin", "skin export", "skin check",
         "skin twist-demo"}
 
 

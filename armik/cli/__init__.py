@@ -27,6 +27,7 @@ _COMMAND_MODULES = (
     "armik.cli.view",
     "armik.cli.pose",
     "armik.cli.hardware",
+    "armik.cli.serve",
     "armik.cli.anim",
     "armik.cli.sim",
     "armik.cli.skin",

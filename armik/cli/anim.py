@@ -41,6 +41,7 @@ from armik import data
 from armik.cli.hardware import (
     add_calibration_arg,
     add_hardware_args,
+    add_remote_args,
     add_retries_arg,
     sigterm_as_interrupt,
 )
@@ -118,6 +119,7 @@ unless --hold.""",
     p.add_argument("--hold", action="store_true",
                    help="keep torque on at exit (an unbraked arm falls when torque goes off)")
     add_calibration_arg(p)
+    add_remote_args(p)
     p.set_defaults(func=run_replay)
 
     p = add_command(
@@ -327,7 +329,8 @@ def run_replay(args: argparse.Namespace) -> int:
                    time_scale=args.time_scale, loops=args.loop,
                    calibration=not args.no_calibration)
     kw = dict(port=args.port, loops=args.loop, return_home=args.return_home, hold=args.hold,
-              retries=args.retries)
+              retries=args.retries, remote=args.remote, remote_name=args.remote_name,
+              remote_config=args.remote_config)
     rec = replay_with_view(prep, **kw) if args.view else play(prep, **kw)
     state = "stopped early" if rec.stopped else "replayed"
     print(f"{state} {args.clip} ({rec.plan.duration:.2f} s planned, {len(rec.sent)} goals)")

@@ -79,8 +79,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         example=["armik mirror --hardware desk_arm --port /dev/ttyUSB0",
                  "armik mirror --hardware planar3 --no-view --pose-deg 10,20,30 --seconds 5"])
     p.add_argument("model", nargs="?", help="model name or file (default: the file's bus.model)")
-    add_hardware_args(p)
+    add_hardware_args(p, hardware_required=False)
     _mirror_args(p)
+    add_remote_args(p)
     p.set_defaults(func=run_mirror)
 
     p = add_command(
@@ -94,14 +95,26 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run_demo)
 
 
-def add_hardware_args(p: argparse.ArgumentParser, *, port_required: bool = False) -> None:
+def add_hardware_args(p: argparse.ArgumentParser, *, port_required: bool = False,
+                      hardware_required: bool = True) -> None:
     """``--hardware F`` and ``--port P`` for every command that drives servos."""
-    p.add_argument("--hardware", required=True, metavar="F",
+    p.add_argument("--hardware", required=hardware_required, metavar="F",
                    help="hardware file, or a name: " + ", ".join(data.names("hardware"))
                    + " (shipped) or a file in " + str(data.user_dir() / "hardware"))
     p.add_argument("--port", required=port_required,
                    help="serial port, e.g. /dev/ttyUSB0" + ("" if port_required else
                         " (default: the file's port, or a simulated bus if it has none)"))
+
+
+def add_remote_args(p: argparse.ArgumentParser) -> None:
+    """``--remote ENDPOINT`` (an arm served by ``armik serve``) and its companions."""
+    p.add_argument("--remote", metavar="ENDPOINT",
+                   help="use the arm served by 'armik serve' at ENDPOINT (e.g. "
+                   "tcp/192.168.1.20:7447) instead of a local port")
+    p.add_argument("--remote-name", metavar="NAME",
+                   help="with --remote: the served arm's name (default: the only one)")
+    p.add_argument("--remote-config", type=Path, metavar="FILE",
+                   help="with --remote: a Zenoh JSON5 configuration (TLS, user/password)")
 
 
 def add_calibration_arg(p: argparse.ArgumentParser) -> None:
@@ -400,6 +413,14 @@ def run_mirror(args: argparse.Namespace) -> int:
     from armik.hardware.link import HardwareLink
     from armik.hardware.stream import Stream
 
+    if args.remote:
+        from armik.cli.remote import mirror_remote
+
+        with sigterm_as_interrupt(), responsive_threads():
+            return mirror_remote(args, headless=_headless, view=_view, preload=_preload_viewer)
+    if not args.hardware:
+        raise ConfigError("mirror needs --hardware F (a local bus) or --remote ENDPOINT (an "
+                          "arm served by 'armik serve')", field="--hardware")
     cfg, catalog = load_config(args.hardware, calibration=not args.no_calibration)
     model = armik.load_model(args.model or cfg.bus.model)
     if not args.no_view:
@@ -425,14 +446,17 @@ def run_mirror(args: argparse.Namespace) -> int:
 
 
 def _headless(args, model, cfg, link) -> int:  # type: ignore[no-untyped-def]
+    """Stream a fixed pose without a window; ``cfg`` is the hardware file, or None for a
+    served arm (``link.failure()`` then says when it is down)."""
     q = np.asarray(model.rest_pose(), dtype=np.float64).copy()
+    n_servos = len(link.q_index)
     if args.pose_deg:
         try:
             values = [float(v) for v in args.pose_deg.split(",")]
         except ValueError:
             raise ConfigError(f"bad --pose-deg '{args.pose_deg}'", field="--pose-deg") from None
-        if len(values) != len(cfg.servos):
-            raise ConfigError(f"--pose-deg needs {len(cfg.servos)} values, got {len(values)}",
+        if len(values) != n_servos:
+            raise ConfigError(f"--pose-deg needs {n_servos} values, got {len(values)}",
                               field="--pose-deg")
         q[link.q_index] = np.radians(values)
     t_end = None if args.seconds is None else time.monotonic() + args.seconds
@@ -444,7 +468,10 @@ def _headless(args, model, cfg, link) -> int:  # type: ignore[no-untyped-def]
         if now - last_print > 1.0:
             last_print = now
             _print_status(link.status())
-        if link.stream.state.value == "stopped":
+        if cfg is None:
+            if failure := link.failure():
+                raise BusError(failure)
+        elif link.stream.state.value == "stopped":
             raise BusError(link.stream.message)
         time.sleep(0.02)
     _print_status(link.status())

@@ -119,13 +119,24 @@ def prepare(clip_path: Path, hardware: str, *, time_scale: str | None = None, lo
 def play(prep: Prepared, *, port: str | None = None, loops: int = 1, return_home: bool = False,
          hold: bool = False, status: TextIO | None = None, clock: Any = time.monotonic,
          sleep: Any = time.sleep, on_pose: Any = None, on_link: Any = None,
-         stop: threading.Event | None = None, retries: int = 2) -> ReplayRecord:
-    """Connect and play ``prep``; ``on_pose(q)`` sees every command, ``on_link(link)`` the
+         stop: threading.Event | None = None, retries: int = 2, remote: str | None = None,
+         remote_name: str | None = None, remote_config: Any = None) -> ReplayRecord:
+    """Connect and play ``prep`` (on the arm served at ``remote`` if given: see
+    :mod:`armik.net.remote_replay`); ``on_pose(q)`` sees every command, ``on_link(link)`` the
     HardwareLink once connected, ``stop`` ends the replay early (torque goes off as usual).
     ``retries`` bounds the retries after a timeout or corrupt packet; a servo is declared lost
     after max(3, retries + 1) failed cycles in a row (as ``armik mirror --retries``). The
     playback itself is :class:`armik.hardware.player.Player`."""
     out = status if status is not None else sys.stderr
+    if remote:
+        from armik.net.remote_replay import play_remote
+
+        if port:
+            raise ArmikError("--port is the server's when --remote is given; drop --port")
+        with sigterm_as_interrupt():
+            return play_remote(prep, remote, name=remote_name, config=remote_config,
+                               loops=loops, return_home=return_home, hold=hold, status=out,
+                               stop=stop, on_pose=on_pose, on_link=on_link)
     clip, model, cfg = prep.clip, prep.model, prep.cfg
     with sigterm_as_interrupt(), bus_port(cfg, port) as chosen:
         with Arm(cfg, prep.catalog, port=chosen, hold=hold, retries=retries) as arm, \
