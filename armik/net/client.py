@@ -190,6 +190,24 @@ class RemoteArm:
             time.sleep(0.01)
         return q
 
+    def wait_torque(self, on: bool, timeout_s: float = 10.0) -> None:
+        """Wait until the served state says torque is ``on`` and two more states followed (the
+        soft start from where the servos stood has settled on the goal); BusError if not within
+        ``timeout_s``."""
+        deadline = self.clock() + timeout_s
+        first = None
+        while True:
+            st = self.state()
+            if st is not None and st.torque_on == on:
+                first = st.seq if first is None else first
+                if st.seq >= first + 2:
+                    return
+            if self.clock() > deadline:
+                why = "" if st is None or not st.message else f" ({st.message})"
+                raise BusError(f"the served arm did not switch torque {'on' if on else 'off'} "
+                               f"within {timeout_s:g} s{why}")
+            time.sleep(self.period / 2)
+
     # ------------------------------------------------------------------ commands
 
     def control(self, op: str, **fields: Any) -> dict[str, Any]:

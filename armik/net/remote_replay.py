@@ -71,6 +71,9 @@ def play_remote(prep: Any, endpoint: str, *, name: str | None = None, config: An
         out = remote.control("torque", on=True)
         if not out.get("ok"):
             raise ArmikError(f"replay: the server kept torque off: {out.get('message', '')}")
+        # the trajectory starts once torque is on at the present pose: started earlier, the soft
+        # start (30 deg/s) would still be chasing the clip
+        remote.wait_torque(True, timeout_s=30.0)
         clip = prep.clip
         q_now = clip.values[0].copy()
         q_now[q_index] = present

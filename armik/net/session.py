@@ -75,9 +75,18 @@ def load_config(path: Path | None) -> Any:
     try:
         return zenoh.Config.from_file(str(path))
     except Exception as err:  # zenoh raises ZError with a multi-line text
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ConfigError(f"Zenoh refused the configuration: {first}", path=path,
-                          field="--config") from None
+        raise ConfigError(f"Zenoh refused the configuration: {_first(err)}", path=path,
+                          field="--config",
+                          hint="see docs/network.md for a working example") from None
+
+
+def _first(err: Exception) -> str:
+    """Zenoh's error text cut to its first clause (it may append the whole configuration as
+    JSON and a Rust source location)."""
+    text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    for cut in (": {", " at /", " at "):
+        text = text.split(cut, 1)[0]
+    return text[:200]
 
 
 def _get(config: Any, key: str) -> Any:
@@ -151,7 +160,6 @@ def open_session(config: Any) -> Any:
     try:
         return zenoh.open(config)
     except Exception as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ConfigError(f"cannot open the Zenoh session: {first}",
+        raise ConfigError(f"cannot open the Zenoh session: {_first(err)}",
                           hint="check the endpoint (a port in use? a server not running?)"
                           ) from None
