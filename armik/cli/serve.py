@@ -160,7 +160,8 @@ def run_serve(args: argparse.Namespace) -> int:
                                        on_bad=server._bad)
                     bridge.open(session)
                     stack.callback(bridge.close)
-                    server.on_state.append(bridge.publish)
+                    server.on_state.append(
+                        lambda st: bridge.publish(st, stream.present_velocity()))
                 server.open(session)
                 stack.callback(server.close)
                 print(f"serving '{name}' ({len(joints)} joints, {cfg.bus.stream_hz:g} Hz) on "

@@ -60,6 +60,8 @@ class RemoteArm:
         self._stop = threading.Event()
         self._beat: threading.Thread | None = None
         self.leased = False
+        self._lease_t = 0.0
+        self.notice = ""  # the latest client-side event worth showing ("" if none)
         self.prefix = ""
         self.on_state: Callable[[State], None] | None = None
 
@@ -120,20 +122,21 @@ class RemoteArm:
         self.period = 1.0 / hz if math.isfinite(hz) and 1.0 <= hz <= 2000.0 else 0.01
 
     def close(self, *, torque_off: bool = True) -> None:
-        """Leave: torque off first if we command and ``torque_off``, release the lease, stop
-        the heartbeat, close the session."""
+        """Leave: stop the heartbeat, then torque off if we command and ``torque_off``, release
+        the lease, close the session."""
         if self._session is None:
             return
+        self._stop.set()
+        if self._beat is not None:
+            self._beat.join(timeout=10.0)
         try:
             if self.leased:
+                self.leased = False
                 if torque_off:
                     self.control("torque", on=False)
                 self.control("release")
         except ArmikError:
             pass  # the server's watchdog makes the arm safe without us
-        self._stop.set()
-        if self._beat is not None:
-            self._beat.join(timeout=2.0)
         for e in reversed(self._entities):
             try:
                 e.undeclare()
@@ -228,7 +231,20 @@ class RemoteArm:
         """Ask to command the arm; "" when granted, else the server's reason (we observe)."""
         out = self.control("lease")
         self.leased = bool(out.get("ok"))
+        self._lease_t = self.clock()
         return "" if self.leased else str(out.get("message", "refused"))
+
+    def _check_lease(self) -> None:
+        """We command but the server says another holder (or none): our heartbeats were late
+        (a stalled host or network) and the server held the arm. Take the lease again if it is
+        free; torque stays as the server left it (off after its watchdog: T switches it on)."""
+        st = self.state()
+        if (not self.leased or st is None or st.holder == self.client
+                or self.state_age() > 1.0 or self.clock() - self._lease_t < 1.0):
+            return
+        why = self.take_lease()
+        self.notice = ("the server held the arm (our heartbeats were late); commanding again"
+                       if not why else f"lost the lease: {why}")
 
     def send(self, q_servo: np.ndarray) -> None:
         """A goal pose [rad] in servo order (the server refuses it unless we hold the lease)."""
@@ -253,9 +269,15 @@ class RemoteArm:
 
     def _heartbeat(self) -> None:
         beat = wire.encode_alive(self.client)
+        k = 0
         while not self._stop.wait(HEARTBEAT_S):
             try:
                 self._alive_pub.put(beat)
+                k += 1
+                if k % 10 == 0:
+                    self._check_lease()
+            except ArmikError as err:
+                self.notice = str(err)
             except Exception:  # closing
                 return
 
@@ -329,7 +351,7 @@ class RemoteLink:
             connected=not down and st.stream in ("running", "limp"),
             torque_on=st.torque_on, following=bool(st.flags & wire.FLAG_FOLLOW),
             rate_hz=st.rate_hz, latency_ms=st.latency_ms,
-            message=down or self._notice or st.message,
+            message=down or self.arm.notice or self._notice or st.message,
             reconnecting=st.stream == "reconnecting", starting=st.stream == "idle")
 
     def set_torque(self, on: bool) -> None:

@@ -357,8 +357,12 @@ class Server:
         if present is not None:
             self._goal = present
             self.stream.command(present)
-        tail = ("" if self.options.hold else
-                f"; torque goes off in {self.options.watchdog_s:g} s unless a client commands")
+        if not self.stream.arm.torque_on:
+            tail = "; torque is off"
+        elif self.options.hold:
+            tail = " (--hold: torque stays on)"
+        else:
+            tail = f"; torque goes off in {self.options.watchdog_s:g} s unless a client commands"
         self.stream.notice(f"{why}: holding the pose{tail}")
         log.warning("armik serve: %s: holding the pose%s", why, tail)
 

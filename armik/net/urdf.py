@@ -4,8 +4,8 @@ joints with origin, axis and limits. Pure (a string from the model).
 Capsules are drawn as cylinders of the same radius and length, ellipsoids as spheres of the
 largest semi-axis (URDF has neither). A ball joint has no URDF equivalent: it is
 written as three revolute joints through two small helper links (``<name>_x``, ``<name>_y``),
-which is also how ``/joint_states`` names its components (``name.x``, ``name.y``, ``name.z``
-are the model's q names; the URDF uses ``name_x`` ...).
+(the model's q names are ``name.x`` ...; the URDF's joints ``name_x`` ...). A free joint (a
+floating root) is a URDF ``floating`` joint.
 """
 
 from __future__ import annotations
@@ -70,6 +70,8 @@ def model_urdf(model: Any) -> str:
             continue
         if j.kind is JointKind.FIXED:
             kind = "fixed"
+        elif j.kind is JointKind.FREE:
+            kind = "floating"  # a free root: URDF has no limits for it
         elif j.kind is JointKind.PRISMATIC:
             kind = "prismatic"
         else:
@@ -77,7 +79,7 @@ def model_urdf(model: Any) -> str:
             kind = "continuous" if j.wraps or not (math.isfinite(lo) and math.isfinite(hi)) \
                 else "revolute"
         body = f"{origin}<parent link={parent}/><child link={child}/>"
-        if j.kind is not JointKind.FIXED:
+        if kind not in ("fixed", "floating"):
             body += f'<axis xyz="{_v(j.axis)}"/>'
             if kind != "continuous":
                 body += _limit(j.lower[0], j.upper[0], j.velocity)

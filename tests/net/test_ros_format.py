@@ -162,3 +162,23 @@ def test_the_urdf_reads_back_with_armiks_urdf_loader(tmp_path, name):
         a, b = model.forward(q), back.forward(q_back)
         for link in model.link_names:
             np.testing.assert_allclose(a[link], b[link], atol=1e-9)
+
+
+def test_a_free_root_becomes_a_floating_joint_and_reads_back(tmp_path):
+    src = tmp_path / "drone.toml"
+    src.write_text('name = "drone"\n\n[[link]]\nname = "world"\n\n[[link]]\nname = "body"\n\n'
+                   '[[link]]\nname = "arm"\n\n'
+                   '[[joint]]\nname = "root"\nkind = "free"\nparent = "world"\nchild = "body"\n\n'
+                   '[[joint]]\nname = "j1"\nkind = "revolute"\nparent = "body"\nchild = "arm"\n'
+                   'origin = [0.1, 0, 0]\naxis = [0, 1, 0]\nmin_deg = -90\nmax_deg = 90\n')
+    model = armik.load_model(src)
+    text = model_urdf(model)
+    types = {j.get("name"): j.get("type") for j in ET.fromstring(text).findall("joint")}
+    assert types == {"root": "floating", "j1": "revolute"}
+    path = tmp_path / "drone.urdf"
+    path.write_text(text)
+    back = armik.load_model(path)
+    assert back.dof == model.dof == 7
+    q = np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.4, 0.5])
+    for link in model.link_names:
+        np.testing.assert_allclose(model.forward(q)[link], back.forward(q)[link], atol=1e-9)

@@ -261,3 +261,58 @@ def test_user_password_authentication_as_documented(planar_cfg, serve, tmp_path)
         for conf in (laptop("wrong"), None):
             with pytest.raises(BusError, match="no armik server answered"):
                 RemoteArm(ep, config=conf, timeout_s=3).open()
+
+
+def test_a_stalled_client_is_held_then_takes_the_arm_again(planar_cfg, serve):
+    """SIGSTOP the client past the deadline: the server holds the arm; SIGCONT: the client's
+    next lease check takes it again and the move goes on (torque stayed on: --watchdog 60)."""
+    bus = sim_for(planar_cfg)
+    with served(serve(bus), "--deadline", "0.5", "--watchdog", "60") as (srv, ep):
+        with running("mirror", "--remote", ep, "--no-view", "--pose-deg", "90,0,0") as m:
+            wait_for(lambda: bus.servo(1).read_register("Present Position") > tick(5)
+                     or m.p.poll() is not None, 90, "motion")
+            m.p.send_signal(signal.SIGSTOP)
+            try:
+                srv.wait_line(lambda s: "silent for more than 0.5 s: holding the pose" in s, 60,
+                              "the hold")
+                held = goals(bus)[0]
+                assert held < tick(85)
+            finally:
+                m.p.send_signal(signal.SIGCONT)
+            wait_for(lambda: goals(bus)[0] == tick(90) or m.p.poll() is not None, 90,
+                     "the move to go on")
+            assert all(torque(bus)) and m.p.poll() is None, m.text()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_stopping_the_server_turns_torque_off(planar_cfg, serve, sig):
+    bus = sim_for(planar_cfg)
+    with served(serve(bus)) as (srv, ep), RemoteArm(ep) as c:
+        assert c.take_lease() == ""
+        c.wait_present(30)
+        c.send(np.radians([10.0, 0.0, 0.0]))
+        assert c.control("torque", on=True)["ok"]
+        wait_for(lambda: all(torque(bus)), 60, "torque on")
+        srv.p.send_signal(sig)
+        assert srv.wait(60) == 130, srv.text()
+        assert srv.err[-1] == "armik: interrupted"
+        assert not any(torque(bus))
+
+
+def test_hold_keeps_torque_through_silence_and_exit(planar_cfg, serve):
+    bus = sim_for(planar_cfg)
+    with served(serve(bus), "--hold", "--deadline", "0.5", "--watchdog", "0.5") as (srv, ep):
+        with running("mirror", "--remote", ep, "--no-view", "--pose-deg", "20,0,0") as m:
+            wait_for(lambda: goals(bus)[0] == tick(20) or m.p.poll() is not None, 90, "pose")
+            m.p.kill()
+            m.p.wait(timeout=10)
+        srv.wait_line(lambda s: "holding the pose (--hold: torque stays on)" in s, 60, "hold")
+        t0 = time.monotonic()
+        # the watchdog (0.5 s) would have fired by now without --hold; counted in the server's
+        # own status lines (one a second), not in wall-clock margins
+        n = len(srv.out)
+        wait_for(lambda: len(srv.out) >= n + 2, 60, "two more status lines")
+        assert time.monotonic() - t0 > 0.5 and all(torque(bus)), srv.text()
+        srv.p.send_signal(signal.SIGINT)
+        assert srv.wait(60) == 130
+        assert all(torque(bus))  # --hold: torque stays on at exit
