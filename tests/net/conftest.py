@@ -36,9 +36,10 @@ class Proc:
     """A background ``python -m armik`` whose stdout/stderr lines are collected by threads (so
     a full pipe never blocks it)."""
 
-    def __init__(self, *args: str) -> None:
+    def __init__(self, *args: str, extra_env: dict[str, str] | None = None) -> None:
         self.args = args
-        self.p = subprocess.Popen([sys.executable, "-m", "armik", *args], cwd=ROOT, env=env(),
+        self.p = subprocess.Popen([sys.executable, "-m", "armik", *args], cwd=ROOT,
+                                  env={**env(), **(extra_env or {})},
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.out: list[str] = []
         self.err: list[str] = []
