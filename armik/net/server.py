@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -340,11 +341,31 @@ class Server:
                 self._goal = np.array(q)
             self.stream.command(q)
             if k >= len(times):
+                self._settle(traj, Q[-1])
                 with self._lock:
                     if self._traj is not None and self._traj[0] is traj:
                         self._traj, self._traj_state = None, wire.TRAJ_DONE
                 return
             self._stop.wait(period)
+
+    def _settle(self, traj: wire.Trajectory, final: np.ndarray) -> None:
+        """Wait until the stream has written the final pose (on a busy host a late cycle makes
+        the gate trim a step and the arm trails by a few cycles), counted in stream cycles: at
+        most 2 s worth of them (as :class:`armik.hardware.player.Player` does), and 30 s of
+        wall clock for a stream that stops cycling. A trajectory replaced or aborted meanwhile
+        ends the wait."""
+        stream = self.stream
+        budget = max(1, math.ceil(2.0 / stream.period))
+        start = stream.stats().cycles
+        deadline = self.clock() + 30.0
+        while (not self._stop.is_set() and stream.state is StreamState.RUNNING
+               and not stream.sent_goal(final)):
+            with self._lock:
+                if self._traj is None or self._traj[0] is not traj:
+                    return
+            if stream.stats().cycles - start >= budget or self.clock() > deadline:
+                return
+            self._stop.wait(stream.period)
 
     # ------------------------------------------------------------------ watchdog
 

@@ -130,11 +130,12 @@ def zenoh_session(endpoint: str):
 
 @pytest.fixture
 def clip_file(tmp_path: Path) -> Path:
-    """A 1.5 s planar3 clip: rest -> (20, -30, 40) deg -> (10, -10, 20) deg."""
+    """A 3 s planar3 clip: rest -> (20, -30, 40) deg -> (10, -10, 20) deg (slow enough that a
+    starved stream's gate, trimming each cycle's step to the velocity cap, still follows)."""
     import math
 
     p = tmp_path / "wave.toml"
-    keys = [(0.0, (0, 0, 0)), (0.8, (20, -30, 40)), (1.5, (10, -10, 20))]
+    keys = [(0.0, (0, 0, 0)), (1.6, (20, -30, 40)), (3.0, (10, -10, 20))]
     body = "\n".join(f"[[keys]]\nt = {t}\nq = [{', '.join(str(math.radians(v)) for v in q)}]\n"
                      for t, q in keys)
     p.write_text('format = "armik-clip"\nversion = 1\nmodel = "planar3"\nname = "wave"\n'

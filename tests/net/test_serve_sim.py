@@ -80,10 +80,12 @@ def test_remote_replay_plays_the_clip_through_the_server(planar_cfg, serve, clip
             done.set()
             w.join()
         assert rc == 0, r.text()
-        assert any(line.startswith(f"replayed {clip_file} (1.50 s planned") for line in r.out), \
+        assert any(line.startswith(f"replayed {clip_file} (3.00 s planned") for line in r.out), \
             r.text()
-        # the clip's middle key (j2 at -30 deg) went to the servo, and its last key is the goal
-        assert min(seen) <= tick(-28), min(seen)
+        # j2 went towards the middle key (-30 deg) well past the last one (-10 deg; how close it
+        # got to -30 depends on how starved the stream was: its gate trims late cycles), and the
+        # server reported the end only once the last key was the servos' goal
+        assert min(seen) <= tick(-20), min(seen)
         assert near(goals(bus), [tick(10), tick(-10), tick(20)]), goals(bus)
         wait_for(lambda: not any(torque(bus)), 30, "torque off after the replay")
 
