@@ -109,6 +109,8 @@ class RemoteArm:
                 raise BusError(f"no armik server answered at {self.endpoint} within "
                                f"{self.timeout_s:g} s; start 'armik serve' there (and check "
                                "the endpoint)")
+            if not found:
+                time.sleep(0.2)  # no route yet: a get returns at once
         names = sorted({str(i["name"]) for i in found})
         if len(names) > 1:
             raise ConfigError(f"{len(names)} arms are served at {self.endpoint}: "
@@ -259,12 +261,18 @@ class RemoteArm:
         returns its duration [s]. ArmikError with the server's reason if refused."""
         body = wire.encode_trajectory(self.client, traj_id, times, q)
         for reply in self._session.get(f"{self.prefix}/trajectory", payload=body, timeout=10.0):
-            if reply.ok is not None:
+            if reply.ok is None:
+                continue
+            try:
                 out = json.loads(bytes(reply.ok.payload)[:4096].decode())
-                if not out.get("ok"):
-                    raise ArmikError(f"the armik server refused the trajectory: "
-                                     f"{out.get('message', '')}")
-                return float(out["duration"])
+                ok, message = bool(out.get("ok")), str(out.get("message", ""))[:200]
+                duration = float(out["duration"]) if ok else math.nan
+            except (ValueError, KeyError, TypeError, AttributeError):
+                continue
+            if not ok:
+                raise ArmikError(f"the armik server refused the trajectory: {message}")
+            if math.isfinite(duration):
+                return duration
         raise BusError(f"the armik server at {self.endpoint} did not answer the trajectory")
 
     def _heartbeat(self) -> None:

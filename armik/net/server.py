@@ -73,6 +73,7 @@ class Server:
         self._state_pub: Any = None
         self._holding_since: float | None = None  # no commanding client since [s]
         self._torque_off_sent = False
+        self._estopped = False  # an emergency stop: no implicit torque on until a torque request
         self._goal: np.ndarray | None = None  # the last goal handed to the stream [rad]
         self._traj: tuple[wire.Trajectory, float] | None = None
         self._traj_id = 0
@@ -148,11 +149,13 @@ class Server:
             if self.options.read_only:
                 self.refused += 1
                 return "the server is read-only"
+            fresh = False
             if implicit_lease and not self.lease.holds(client):
                 if not self.lease.acquire(client, now):
                     self.refused += 1
                     return "another client commands the arm"
                 self._taken(client)
+                fresh = not self._estopped
             if not self.lease.holds(client):
                 self.refused += 1
                 return "another client commands the arm" if self.lease.holder else \
@@ -163,8 +166,9 @@ class Server:
             self._goal = np.array(q, dtype=np.float64)
             self.accepted += 1
         self.stream.command(q)
-        if implicit_lease and not self.stream.arm.torque_on and \
-                self.stream.torque is not Torque.ON:
+        if fresh and not self.stream.arm.torque_on:
+            # a ROS node taking a free arm: torque on, soft start (never after an emergency
+            # stop: only an armik client's explicit torque request lifts that)
             self.stream.request_torque(True)
         return ""
 
@@ -250,6 +254,8 @@ class Server:
             else:
                 return {"ok": False, "message": f"unknown op {op[:20]!r}"}
         if op == "estop":
+            with self._lock:
+                self._estopped = True
             stream.emergency_stop()
             stream.notice(f"emergency stop from client {client[:8]}")
             return {"ok": True}
@@ -266,6 +272,7 @@ class Server:
                 with self._lock:
                     goal = self._goal
                     self._torque_off_sent = False
+                    self._estopped = False
                 stream.command(present if goal is None else goal)
             stream.request_torque(on)
         else:

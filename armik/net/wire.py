@@ -153,7 +153,7 @@ def decode_state(data: bytes) -> State:
     (m,) = struct.unpack_from("<H", data, end)
     if len(data) != end + 2 + m:
         raise WireError("state message of the wrong length")
-    q = np.frombuffer(data, dtype="<f8", count=n, offset=_STATE.size).astype(np.float64)
+    q = _floats(data, _STATE.size, n, "state")
     return State(seq, t_ns, flags, STREAM_STATES[code], traj_id, traj_state,
                  "" if holder == bytes(CLIENT_ID_SIZE) else holder.hex(), float(rate),
                  float(lat), q, data[end + 2:].decode("utf-8", "replace"))

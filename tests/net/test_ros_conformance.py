@@ -17,6 +17,7 @@ import pytest
 import zenoh.ext as zext
 
 from armik.net import ros
+from armik.net.client import RemoteArm
 
 from . import cdr
 from .conftest import served, sim_for, wait_for, zenoh_session
@@ -48,7 +49,7 @@ def test_the_served_arm_speaks_rmw_zenohs_format(planar_cfg, serve):
         try:
             _check_graph_and_state(s)
             _check_description(s)
-            _check_commands(s, bus, srv)
+            _check_commands(s, bus, srv, ep)
         finally:
             s.close()
 
@@ -131,7 +132,7 @@ def _check_description(s) -> None:
     assert [joints[n] for n in ("j1", "j2", "j3")] == ["continuous", "revolute", "revolute"]
 
 
-def _check_commands(s, bus, srv) -> None:
+def _check_commands(s, bus, srv, endpoint) -> None:
     key = ros.topic_key(7, "/joint_command", ros.JOINT_STATE)
     gid = bytes(range(16))
     pub = s.declare_publisher(key)
@@ -165,6 +166,14 @@ def _check_commands(s, bus, srv) -> None:
                  "j2's goal from /joint_command")
         assert bus.servo(2).torque_on
         assert [bus.servo(i).read_register("Goal Position") for i in (1, 3)] == [2048, 2048]
+        # an emergency stop from any armik client: the node's commands go on, torque stays off
+        with RemoteArm(endpoint) as observer:
+            assert observer.take_lease() != ""  # the ROS node commands
+            assert observer.control("estop")["ok"]
+            wait_for(lambda: not any(bus.servo(i).torque_on for i in (1, 2, 3)), 30, "e-stop")
+            seq0 = observer.state().seq
+            wait_for(lambda: observer.state().seq > seq0 + 50, 60, "a second of commands")
+            assert not any(bus.servo(i).torque_on for i in (1, 2, 3))
     finally:
         stop.set()
         t.join()

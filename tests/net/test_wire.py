@@ -145,3 +145,13 @@ def test_heartbeat_round_trip_and_refusal():
     assert wire.decode_alive(wire.encode_alive(CLIENT)) == CLIENT
     with pytest.raises(WireError, match="not a heartbeat"):
         wire.decode_alive(b"AKH1" + bytes(15))
+
+
+def test_a_state_with_a_pose_that_is_not_finite_is_refused():
+    s = wire.State(seq=1, t_ns=0, flags=0, stream="running", traj_id=0, traj_state=0,
+                   holder="", rate_hz=math.nan, latency_ms=math.nan,
+                   q=np.array([0.1, math.nan, 0.2]))
+    with pytest.raises(WireError, match="state: a value is not a finite number"):
+        wire.decode_state(wire.encode_state(s))
+    ok = wire.decode_state(wire.encode_state(wire.State(**{**s.__dict__, "q": np.zeros(3)})))
+    assert math.isnan(ok.rate_hz)  # NaN figures (nothing measured yet) are fine
