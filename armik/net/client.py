@@ -185,6 +185,12 @@ class RemoteArm:
             return None
         return st.q.copy()
 
+    def read(self) -> np.ndarray | None:
+        """:class:`armik.control.io.JointSource` in servo order (the same as :meth:`present`):
+        with :meth:`send` a served arm is a JointSink/JointSource pair, e.g. a teleop
+        follower on another computer."""
+        return self.present()
+
     def wait_present(self, timeout_s: float = 10.0) -> np.ndarray:
         """The present pose, waiting up to ``timeout_s`` for the first one (BusError)."""
         deadline = self.clock() + timeout_s

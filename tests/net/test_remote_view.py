@@ -8,6 +8,7 @@ import pytest
 
 import armik
 from armik.cli.hardware_view import MirrorExtension
+from armik.control.io import JointSink, JointSource
 from armik.net.client import RemoteArm, RemoteLink
 from armik.viewer.camera import Camera
 from armik.viewer.extension import ViewerContext
@@ -31,6 +32,8 @@ def test_keys_and_hud_through_a_remote_link(planar_cfg, serve):
     bus = sim_for(planar_cfg)
     model = armik.load_model("planar3")
     with served(serve(bus)) as (_, ep), RemoteArm(ep) as arm:
+        # the served arm in servo order is a JointSink/JointSource pair (a teleop follower)
+        assert isinstance(arm, JointSink) and isinstance(arm, JointSource)
         link = RemoteLink(arm, [0, 1, 2], model.dof)
         link.send(np.radians([15.0, 0.0, 0.0]))
         link.start()
@@ -41,6 +44,7 @@ def test_keys_and_hud_through_a_remote_link(planar_cfg, serve):
         assert ext.hud_lines(ctx)[0].startswith("bus ") and "torque on" in ext.hud_lines(ctx)[0]
         wait_for(lambda: link.read() is not None and abs(link.read()[0] - np.radians(15)) < 0.01,
                  60, "the present pose read back")
+        assert abs(arm.read()[0] - np.radians(15)) < 0.01
 
         assert ext.on_action(Action.EMERGENCY_STOP, ctx)
         wait_for(lambda: not any(bus.servo(i).torque_on for i in IDS), 30, "e-stop")
