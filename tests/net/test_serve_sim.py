@@ -318,3 +318,17 @@ def test_hold_keeps_torque_through_silence_and_exit(planar_cfg, serve):
         srv.p.send_signal(signal.SIGINT)
         assert srv.wait(60) == 130
         assert all(torque(bus))  # --hold: torque stays on at exit
+
+
+def test_a_client_whose_server_dies_says_so_in_one_line(planar_cfg, serve):
+    bus = sim_for(planar_cfg)
+    with served(serve(bus)) as (srv, ep):
+        with running("mirror", "--remote", ep, "--no-view", "--pose-deg", "10,0,0") as m:
+            wait_for(lambda: goals(bus)[0] == tick(10) or m.p.poll() is not None, 90, "pose")
+            srv.p.kill()  # the server's Bus Watchdog (100 ms) stops the servos by itself
+            srv.p.wait(timeout=10)
+            assert m.wait(60) == 2, m.text()
+        assert m.err[-1].startswith(f"armik: error: the armik server at {ep} has been silent "
+                                    "for"), m.text()
+        wd = [bus.servo(i).read_register("Bus Watchdog") for i in IDS]
+        assert all(w in (-1, 255) for w in wd), wd  # fired on every servo
