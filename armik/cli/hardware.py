@@ -413,7 +413,7 @@ def run_mirror(args: argparse.Namespace) -> int:
     from armik.hardware.link import HardwareLink
     from armik.hardware.stream import Stream
 
-    if args.remote:
+    if getattr(args, "remote", None):  # demo has no --remote
         from armik.cli.remote import mirror_remote
 
         with sigterm_as_interrupt(), responsive_threads():
