@@ -58,7 +58,9 @@ def _check_graph_and_state(s) -> None:
     tokens = _tokens(s)
     assert len(tokens) == 4, tokens
     node = [t for t in tokens if "/NN/" in t]
-    assert len(node) == 1 and re.fullmatch(r"@ros2_lv/7/([0-9a-f]{32})/0/0/NN/%/%/armik", node[0])
+    # the session id as Zenoh writes a ZenohId (hex, no leading zeros: 31 digits one time in 16)
+    assert len(node) == 1 and re.fullmatch(r"@ros2_lv/7/([0-9a-f]{1,32})/0/0/NN/%/%/armik",
+                                           node[0])
     zid = node[0].split("/")[2]
     js = ros.dds_type_name(ros.JOINT_STATE)
     expected = {
@@ -171,6 +173,7 @@ def _check_commands(s, bus, srv, endpoint) -> None:
             assert observer.take_lease() != ""  # the ROS node commands
             assert observer.control("estop")["ok"]
             wait_for(lambda: not any(bus.servo(i).torque_on for i in (1, 2, 3)), 30, "e-stop")
+            observer.wait_present(30)
             seq0 = observer.state().seq
             wait_for(lambda: observer.state().seq > seq0 + 50, 60, "a second of commands")
             assert not any(bus.servo(i).torque_on for i in (1, 2, 3))
