@@ -211,17 +211,54 @@ def builtin_skin(model: SkinnableModel) -> Skin:
     return generate_skin(model, method=method)
 
 
+def _surface_level(g: Geometry, p_link: F64) -> F64:
+    """For points ``(N, 3)`` in the link frame, ~1 on the surface of primitive ``g``, < 1 inside
+    and > 1 outside (scaled distance: by the half extents, or from the axis by the radius)."""
+    T = geometry_transform(g)
+    p = (p_link - T[:3, 3]) @ T[:3, :3]
+    h = np.maximum(half_extents(g), 1e-9)
+    if g.shape is ShapeKind.BOX:
+        return np.asarray(np.max(np.abs(p) / h, axis=1), dtype=np.float64)
+    if g.shape in (ShapeKind.CAPSULE, ShapeKind.CYLINDER):
+        r = float(g.size[0])
+        half = 0.5 * float(g.size[1])
+        z = np.clip(p[:, 2], -half, half) if g.shape is ShapeKind.CAPSULE else p[:, 2]
+        radial = np.hypot(np.hypot(p[:, 0], p[:, 1]), p[:, 2] - z) / max(r, 1e-9)
+        if g.shape is ShapeKind.CYLINDER:
+            return np.asarray(np.maximum(radial, np.abs(p[:, 2]) / max(half, 1e-9)))
+        return np.asarray(radial, dtype=np.float64)
+    return np.asarray(np.linalg.norm(p / h, axis=1), dtype=np.float64)
+
+
+def _bone_colors(link_geometry: tuple[Geometry, ...], p_link: F64) -> F64:
+    """``(N, 4)``: for each point, the colour of the link primitive whose surface it lies on
+    (the lowest surface level: a point on the nose is on the nose, not inside the head)."""
+    if not link_geometry:
+        return np.tile(np.asarray(DEFAULT_COLOR, dtype=np.float64), (len(p_link), 1))
+    levels = np.stack([_surface_level(g, p_link) for g in link_geometry], axis=1)
+    colors = np.asarray([g.color for g in link_geometry], dtype=np.float64)
+    return np.asarray(colors[np.argmin(levels, axis=1)], dtype=np.float64)
+
+
 def vertex_colors(model: SkinnableModel, skin: Skin) -> F64:
-    """``(V, 4)`` RGBA per vertex: its links' colours (main primitive) blended by weight, so
-    a skin shows the model's own colours (clothes, skin, plastic) with soft transitions."""
+    """``(V, 4)`` RGBA per vertex: the colours of its links blended by weight, so a skin shows
+    the model's own colours (clothes, skin, plastic) with soft transitions. For each link the
+    colour is that of the primitive the vertex lies on at rest (so hair, eyes, nails and a belt
+    keep their colours), else the link's main primitive's."""
     by_name = {link.name: link for link in model.links}
-    colors = []
-    for b in skin.bones:
-        g = primary_geometry(by_name[b]) if b in by_name else None
-        colors.append(g.color if g is not None else DEFAULT_COLOR)
-    C = np.asarray(colors, dtype=np.float64)
     inf = skin.influences
-    return np.asarray(np.einsum("vk,vkc->vc", inf.weights, C[inf.indices]), dtype=np.float64)
+    V = len(skin.vertices)
+    per = np.zeros((V, inf.indices.shape[1], 4), dtype=np.float64)
+    homog = np.c_[skin.vertices, np.ones(V)]
+    for b, bone in enumerate(skin.bones):
+        rows, cols = np.nonzero((inf.indices == b) & (inf.weights > 0))
+        if len(rows) == 0:
+            continue
+        link = by_name.get(bone)
+        geometry = link.geometry if link is not None else ()
+        p_link = (homog[rows] @ np.linalg.inv(skin.bind_pose[b]).T)[:, :3]
+        per[rows, cols] = _bone_colors(tuple(geometry), p_link)
+    return np.asarray(np.einsum("vk,vkc->vc", inf.weights, per), dtype=np.float64)
 
 
 def twist_demo(angle: float, *, length: float = 0.3, radius: float = 0.06,

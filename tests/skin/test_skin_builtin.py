@@ -164,3 +164,28 @@ def test_humanoid_skin_follows_its_floating_root_rigidly():
     want = (skin.vertices - centre) @ turn.T + centre + (0.3, -0.2, 0.1)
     np.testing.assert_allclose(P, want, atol=1e-9)
     np.testing.assert_allclose(N, skin.normals @ turn.T, atol=1e-9)
+
+
+def test_builtin_humanoid_skin_keeps_the_colours_of_its_face_and_hair():
+    """Vertex colours come from the primitive a vertex lies on, not only the link's largest
+    one: the top of the head is hair-coloured, the eyes' pupils are dark, the face is skin."""
+    import armik
+    from armik.skin.builtin import builtin_skin, vertex_colors
+
+    model = armik.load_model("humanoid")
+    skin = builtin_skin(model)
+    colors = vertex_colors(model, skin)
+    head = next(link for link in model.links if link.name == "head")
+    by_color = {tuple(round(c, 3) for c in g.color[:3]): g for g in head.geometry}
+    hair = np.array([0.3, 0.2, 0.13])
+    assert tuple(hair) in by_color
+    top = int(np.argmax(skin.vertices[:, 2]))  # the highest point of the body: the crown
+    np.testing.assert_allclose(colors[top, :3], hair, atol=0.02)
+    front = int(np.argmax(np.where(skin.vertices[:, 2] > 1.6, skin.vertices[:, 0], -np.inf)))
+    # the foremost point of the head is the nose, coloured like the nose, not like hair
+    nose = next(g for g in head.geometry if g.shape.value == "ellipsoid" and g.xyz[0] > 0.1)
+    np.testing.assert_allclose(colors[front, :3], nose.color[:3], atol=0.02)
+    dark = (colors[:, :3].max(axis=1) < 0.2) & (skin.vertices[:, 2] > 1.7)
+    assert dark.sum() >= 8  # two pupils
+    assert np.all((colors >= -1e-9) & (colors <= 1.0 + 1e-9))  # weights sum to 1 (1e-12)
+    np.testing.assert_allclose(colors[:, 3], 1.0)
