@@ -3,7 +3,9 @@
 A :class:`Clip` names its model and lists the model's movable joints in q order (so a clip can
 be checked against a model before it plays). A key's ``q`` uses the model's q layout: one entry
 per revolute [rad] or prismatic [m] joint, three per ball joint (rotation vector [rad]).
-Times are [s] and strictly increasing. Pure: no files (see ``armik.model.clipfile``), no clock.
+Times are [s] and strictly increasing. A clip may also carry props (objects it places and
+attaches to links, :mod:`armik.anim.props`) and the camera it asks to be seen from.
+Pure: no files (see ``armik.model.clipfile``), no clock.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from armik.anim.props import ClipCamera, Prop
 from armik.anim.spline import Interpolation
 from armik.core.spec import JointKind, entry_names
 from armik.errors import ConfigError
@@ -60,8 +63,15 @@ class Clip:
     keys: tuple[Keyframe, ...] = ()
     interpolation: Interpolation = Interpolation.CATMULL_ROM
     name: str = ""
+    props: tuple[Prop, ...] = ()
+    camera: ClipCamera | None = None
 
     def __post_init__(self) -> None:
+        prop_names = [p.name for p in self.props]
+        for i, n in enumerate(prop_names):
+            if prop_names.index(n) != i:
+                raise ConfigError(f"prop '{n}' defined twice", field=f"props[{i}].name",
+                                  hint="give every prop its own name")
         names = [j.name for j in self.joints]
         for i, j in enumerate(self.joints):
             if j.kind is JointKind.FIXED:

@@ -66,10 +66,13 @@ humanoid_wave, planar10_snake) or a clip in the user folder ($ARMIK_HOME, else
 
 A longer clip is refused unless --speed S (play S times faster) or --max-seconds T (only the
 first T seconds) makes it fit. --frames DIR writes PNG frames instead of, or as well as, the
-MP4. The camera frames the whole motion; --orbit turns it slowly about the vertical axis
-(18 deg/s). A progress bar goes to stderr.""",
+MP4. The camera frames the whole motion, from the direction the clip asks for (its [camera])
+or the viewer's default; --orbit turns it slowly about the vertical axis (18 deg/s). --title
+TEXT opens with a title card and keeps TEXT as a caption. The clip's props (a block the arm
+picks up...) are drawn. A progress bar goes to stderr.""",
         example=["armik render humanoid_wave -o wave.mp4",
                  "armik render planar10_snake -o snake.mp4 --speed 2 --orbit",
+                 "armik render desk_arm_pick_place -o pick.mp4 --title 'Pick and place'",
                  "armik render my_clip.toml --frames frames/ --model my_arm.urdf"])
     p.add_argument("clip", type=Path, help="clip file (.toml), or a clip name: "
                    + ", ".join(data.names("clips")))
@@ -80,6 +83,8 @@ MP4. The camera frames the whole motion; --orbit turns it slowly about the verti
     g.add_argument("--max-seconds", type=float, metavar="T",
                    help="render only the first T seconds of the clip (T <= 10)")
     p.add_argument("--orbit", action="store_true", help="orbit the camera slowly")
+    p.add_argument("--title", metavar="TEXT", help="a title card for the first 1.5 s, then "
+                   "TEXT as a caption at the bottom")
     p.add_argument("--model", metavar="FILE", help="the model file (.toml/.urdf) the clip was "
                    "made for, when it is not a built-in model")
     p.add_argument("--skin", metavar="MESH.obj", help="draw this skin mesh (OBJ) instead of the "
@@ -182,18 +187,48 @@ def plan_frames(start: float, end: float, *, speed: float | None = None,
     return RenderPlan(np.linspace(start, start + span, n), fps)
 
 
-def clip_camera(model: Any, sampler: Any, times: np.ndarray, size: tuple[int, int] = SIZE) -> Any:
-    """The default viewer camera aimed at and framing every pose the clip passes through."""
+def clip_camera(model: Any, sampler: Any, times: np.ndarray, size: tuple[int, int] = SIZE,
+                *, props: Any = None, view: Any = None) -> Any:
+    """A camera aimed at and framing every pose the clip passes through (and its ``props``, a
+    PropScene), from ``view`` (a ClipCamera: yaw, pitch) or the viewer's default direction."""
     from armik.viewer.camera import Camera
     from armik.viewer.render import model_bounds
 
     ts = np.linspace(times[0], times[-1], 24)
-    pts = np.concatenate([model_bounds(model.links, model.forward(sampler.pose(t))) for t in ts])
+    pts = []
+    for t in ts:
+        poses = model.forward(sampler.pose(t))
+        pts.append(model_bounds(model.links, poses))
+        if props:
+            pts.append(model_bounds(props.links, props.poses(float(t), poses)))
+    allpts = np.concatenate(pts)
     cam = Camera()
-    extent = pts.max(axis=0) - pts.min(axis=0)
-    if extent[2] < 0.25 * max(extent[0], extent[1]):  # a flat motion: look down on it
+    extent = allpts.max(axis=0) - allpts.min(axis=0)
+    if view is not None:
+        cam = replace(cam, yaw=view.yaw, pitch=view.pitch)
+    elif extent[2] < 0.25 * max(extent[0], extent[1]):  # a flat motion: look down on it
         cam = replace(cam, pitch=math.radians(55.0))
-    return cam.frame(pts, aspect=size[0] / size[1], margin=1.0)
+    return centred(cam.frame(allpts, aspect=size[0] / size[1], margin=1.0), allpts,
+                   size[0] / size[1], margin=1.08)
+
+
+def centred(cam: Any, pts: np.ndarray, aspect: float, margin: float = 1.08,
+            rounds: int = 4) -> Any:
+    """``cam`` moved (same direction) so the points' projection is centred on the screen and
+    spans it, shrunk by ``margin``: framing the bounding box's centre leaves perspective
+    pictures off-centre (the near part looks bigger)."""
+    ty = math.tan(cam.fov_y / 2.0) / margin
+    tx = ty * aspect
+    for _ in range(rounds):
+        rel = pts - cam.eye
+        depth = np.maximum(rel @ cam.forward, 1e-6)
+        u, v = (rel @ cam.right) / depth, (rel @ cam.up) / depth
+        cu, cv = (u.max() + u.min()) / 2.0, (v.max() + v.min()) / 2.0
+        target = np.asarray(cam.target) + cam.distance * (cu * cam.right + cv * cam.up)
+        fill = max((u.max() - u.min()) / (2.0 * tx), (v.max() - v.min()) / (2.0 * ty))
+        distance = max(cam.distance * (1.0 + 0.8 * (fill - 1.0)), 0.05)
+        cam = replace(cam, target=tuple(float(x) for x in target), distance=float(distance))
+    return cam
 
 
 class Progress:
@@ -241,10 +276,12 @@ def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = 
                 speed: float | None = None, max_seconds: float | None = None,
                 orbit: bool = False, progress: TextIO | None = None,
                 model_file: str | Path | None = None, skin_mesh: str | None = None,
-                skin_weights: str | None = None, skin: bool = True) -> RenderPlan:
+                skin_weights: str | None = None, skin: bool = True,
+                title: str | None = None) -> RenderPlan:
     """Render ``clip_path`` to ``output`` (MP4) and/or PNGs in ``frames_dir``; the model wears
     its skin as in the viewer (``skin_mesh`` / ``skin_weights`` files, else the model file's
-    ``[skin]``, else the built-in hand / humanoid skin) unless ``skin`` is False."""
+    ``[skin]``, else the built-in hand / humanoid skin) unless ``skin`` is False; ``title``
+    opens with a title card and stays as a caption."""
     import os
     from contextlib import ExitStack
 
@@ -276,7 +313,12 @@ def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = 
     sampler = ClipSampler(clip)
     plan = plan_frames(clip.start, clip.end, speed=speed, max_seconds=max_seconds,
                        name=f"{clip_path}")
-    camera = clip_camera(model, sampler, plan.times)
+    from armik.viewer.props import clip_props
+
+    props = clip_props(model, clip)
+    camera = clip_camera(model, sampler, plan.times, props=props, view=clip.camera)
+    if title is not None and (not title.strip() or len(title) > 120):
+        raise ArmikError("--title must be 1..120 characters of text")
     bar = Progress(len(plan.times), f"render {clip_path.name}", progress)
     # SIGTERM as Ctrl-C, installed before SDL starts (SDL leaves a handler that is not the
     # default alone): either unwinds the stack below, so ffmpeg is stopped and no file is left.
@@ -294,11 +336,20 @@ def render_clip(clip_path: Path, output: Path | None, frames_dir: Path | None = 
             from armik.viewer.skin_view import SkinMesh
 
             skin_view = SkinMesh(worn, vertex_colors(model, worn))
+        caption = None
+        if title is not None:
+            from armik.viewer.caption import Caption
+
+            caption = Caption(title, SIZE)
         for k, t in enumerate(plan.times):
             cam = camera
             if orbit:
                 cam = replace(camera, yaw=camera.yaw + ORBIT_RAD_S * k / plan.fps)
-            frame = renderer.render(model, sampler.pose(float(t)), cam, skin=skin_view)
+            frame = renderer.render(model, sampler.pose(float(t)), cam, skin=skin_view,
+                                    props=props, t=float(t),
+                                    bones=False)  # a video shows the bodies, not the skeleton
+            if caption is not None:
+                frame = caption.apply(frame, k / plan.fps)
             for s in sinks:
                 s.write(frame)
             bar.update(k + 1)
@@ -309,7 +360,8 @@ def run_render(args: argparse.Namespace) -> int:
     """``armik render``: write the clip's video and/or frames; returns the exit status."""
     plan = render_clip(args.clip, args.output, args.frames, speed=args.speed,
                        max_seconds=args.max_seconds, orbit=args.orbit, model_file=args.model,
-                       skin_mesh=args.skin, skin_weights=args.weights, skin=not args.no_skin)
+                       skin_mesh=args.skin, skin_weights=args.weights, skin=not args.no_skin,
+                       title=args.title)
     where = " and ".join(str(p) for p in (args.output, args.frames) if p is not None)
     print(f"wrote {len(plan.times)} frames ({plan.seconds:.2f} s at {plan.fps} fps, "
           f"{SIZE[0]}x{SIZE[1]}) to {where}")

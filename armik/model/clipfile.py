@@ -10,6 +10,10 @@ a free joint (a floating root) takes six, ``[x, y, z, rx, ry, rz]``: its transla
 rotation vector [rad]. A clip that does not list a model's free joint (one written before the
 model had a floating root) keeps that joint at its rest pose; every other movable joint must be
 listed.
+
+Versions: 2 (written) adds ``[camera]`` and ``[[props]]``; a version 1 file (keys only) still
+loads, through :func:`migrate` (nothing to change in its layout), and is written back as
+version 2 when saved.
 """
 
 from __future__ import annotations
@@ -22,17 +26,38 @@ from numpy.typing import NDArray
 
 from armik import data
 from armik.anim.clip import Clip, JointChannel, Keyframe
+from armik.anim.props import ClipCamera, Prop, PropEvent, PropShape
 from armik.anim.spline import Interpolation
 from armik.core.spec import JointKind, JointSpec, entry_names
 from armik.errors import ConfigError, UnknownNameError
-from armik.model.fields import ANGLE, LENGTH, NAME_MAX, TIME, Fields, check_name, show
+from armik.model.fields import (
+    ANGLE,
+    LENGTH,
+    NAME_MAX,
+    TIME,
+    Bound,
+    Fields,
+    check_name,
+    show,
+)
 from armik.model.files import parse_toml, read_text, write_atomic
 from armik.model.load import load_model
 
 FORMAT = "armik-clip"
-VERSION = 1
-TOP_KEYS = ("format", "version", "model", "name", "interpolation", "joints", "keys")
+VERSION = 2
+#: Versions this armik reads; older ones are brought up to VERSION by :func:`migrate`.
+READS = (1, 2)
+TOP_KEYS = ("format", "version", "model", "name", "interpolation", "joints", "keys",
+            "camera", "props")
+TOP_KEYS_V1 = TOP_KEYS[:7]
 KEY_KEYS = ("t", "q")
+CAMERA_KEYS = ("yaw", "pitch")
+PROP_KEYS = ("name", "shape", "size", "color", "xyz", "rpy", "events")
+EVENT_KEYS = ("t", "attach", "detach")
+MAX_PROPS = 64
+MAX_EVENTS = 1000
+#: The largest prop armik draws [m] (a room; a clip is for an arm on a desk or a body).
+PROP_SIZE = Bound(100.0, "m")
 
 
 class _Limits(Protocol):
@@ -96,9 +121,13 @@ def _parse(doc: dict[str, Any], model: ModelLike | None, path: Path) -> Clip:
         raise err("format", f"is {show(doc.get('format'))}, not '{FORMAT}'",
                   "this is not an armik clip file")
     version = doc.get("version")
-    if version != VERSION or isinstance(version, bool):
+    if version not in READS or isinstance(version, bool):
         raise err("version", f"clip format version {show(version)} is not supported",
-                  f"this armik reads version {VERSION}")
+                  f"this armik reads versions {', '.join(map(str, READS))}")
+    if version == 1:
+        top.check_keys(TOP_KEYS_V1)
+    doc = migrate(doc)
+    top = Fields(doc, path, "")
     top.check_keys(TOP_KEYS)
     model_name = doc.get("model")
     if not isinstance(model_name, str) or not model_name:
@@ -118,12 +147,122 @@ def _parse(doc: dict[str, Any], model: ModelLike | None, path: Path) -> Clip:
         raise err("keys", "must be an array of tables [[keys]]")
     rest = np.clip(0.0, model.limits.lower, model.limits.upper).tolist()  # an unlisted root
     keys = [_key(i, k, order, template, path, rest) for i, k in enumerate(raw_keys)]
+    camera = _camera(top)
+    props = _props(top, model, path)
     try:
-        clip = Clip(template.model, template.joints, tuple(keys), template.interpolation, name)
+        clip = Clip(template.model, template.joints, tuple(keys), template.interpolation, name,
+                    props, camera)
     except ConfigError as e:
         raise ConfigError(e.problem, path=path, field=e.field, hint=e.hint) from None
     _check_limits(clip, model, order, path)
     return clip
+
+
+def migrate(doc: dict[str, Any]) -> dict[str, Any]:
+    """A parsed clip document of any version in :data:`READS` as a version-2 document (a new
+    dict). Version 1 had keys only; its fields mean the same in version 2."""
+    out = dict(doc)
+    if out.get("version") == 1:
+        out["version"] = 2
+    return out
+
+
+def _camera(top: Fields) -> ClipCamera | None:
+    if not top.has("camera"):
+        return None
+    f = top.table_of("camera")
+    f.check_keys(CAMERA_KEYS)
+    yaw = f.number("yaw", bound=ANGLE)
+    pitch = f.number("pitch", 0.35, bound=ANGLE)
+    if not abs(pitch) <= 1.55:
+        raise f.error("pitch", f"{pitch:g} rad is outside -1.55..1.55",
+                      "look from above (> 0) or below (< 0), not straight up or down")
+    return ClipCamera(yaw, pitch)
+
+
+def _props(top: Fields, model: ModelLike, path: Path) -> tuple[Prop, ...]:
+    top.at_most("props", MAX_PROPS, "props")
+    links = _link_names(model)
+    out = []
+    for i, f in enumerate(top.each("props")):
+        f.check_keys(PROP_KEYS)
+        name = f.name("name")
+        shape_name = f.string("shape", max_len=NAME_MAX)
+        known = [s.value for s in PropShape]
+        if shape_name not in known:
+            raise UnknownNameError("shape", shape_name[:60], known, path=path,
+                                   field=f.field("shape"))
+        shape = PropShape(shape_name)
+        size = f.scalar_or_vector("size", shape.n_size, bound=PROP_SIZE)
+        if size is None:
+            raise f.error("size", "missing",
+                          f"give the {shape.value}'s size [m]: {_SIZE_HINT[shape]}")
+        if shape is PropShape.SPHERE and f.has("size") and isinstance(f.table["size"], list):
+            raise f.error("size", "a sphere's size is its radius, one number [m]",
+                          "write size = 0.02")
+        if not all(v > 0.0 for v in size):
+            raise f.error("size", f"{[round(v, 6) for v in size]} must be positive [m]",
+                          _SIZE_HINT[shape])
+        color = _color(f)
+        xyz = f.vector("xyz", 3, (0.0, 0.0, 0.0), bound=LENGTH)
+        rpy = f.vector("rpy", 3, (0.0, 0.0, 0.0), bound=ANGLE)
+        f.at_most("events", MAX_EVENTS, "events")
+        events = [_event(g, links, model.name) for g in f.each("events")]
+        try:
+            out.append(Prop(name, shape, size[: shape.n_size], color, xyz,  # type: ignore[arg-type]
+                            rpy, tuple(events)))  # type: ignore[arg-type]
+        except ConfigError as e:
+            field = (e.field or "").replace(f"props '{name}'", f"props[{i}]")
+            raise ConfigError(e.problem, path=path, field=field, hint=e.hint) from None
+    return tuple(out)
+
+
+_SIZE_HINT = {
+    PropShape.BOX: "size = [sx, sy, sz], full edge lengths",
+    PropShape.CYLINDER: "size = [radius, length]",
+    PropShape.SPHERE: "size = radius",
+}
+
+
+def _color(f: Fields) -> tuple[float, float, float, float]:
+    if not f.has("color"):
+        return (0.85, 0.35, 0.25, 1.0)
+    raw = f.table["color"]
+    n = len(raw) if isinstance(raw, list) and len(raw) in (3, 4) else 3
+    c = f.vector("color", n, bound=Bound(1.0))
+    if not all(0.0 <= v <= 1.0 for v in c):
+        raise f.error("color", f"{list(c)} has a value outside 0..1", "write [r, g, b], each 0..1")
+    return (c[0], c[1], c[2], c[3] if n == 4 else 1.0)
+
+
+def _event(f: Fields, links: tuple[str, ...], model_name: str) -> PropEvent:
+    f.check_keys(EVENT_KEYS)
+    t = f.number("t", bound=TIME)
+    if f.has("attach") == f.has("detach"):
+        raise f.error("attach", "an event either attaches (attach = \"LINK\") or detaches "
+                      "(detach = true)", "write { t = 2.0, attach = \"link5\" } or "
+                      "{ t = 4.0, detach = true }")
+    if f.has("detach"):
+        if not f.boolean("detach", False):
+            raise f.error("detach", "must be true (leave the event out to keep the prop held)")
+        return PropEvent(t, None)
+    link = f.name("attach")
+    if link not in links:
+        raise UnknownNameError("link", link, links, context=f"model '{model_name}'",
+                               path=f.path, field=f.field("attach"))
+    return PropEvent(t, link)
+
+
+def _link_names(model: ModelLike) -> tuple[str, ...]:
+    names = getattr(model, "link_names", None)
+    if names is not None:
+        return tuple(names)
+    out: list[str] = []
+    for j in model.joints:
+        for n in (j.parent, j.child):
+            if n not in out:
+                out.append(n)
+    return tuple(out)
 
 
 def _resolve_model(name: str, model: ModelLike | None, path: Path) -> ModelLike:
@@ -241,6 +380,19 @@ def dumps_clip(clip: Clip) -> str:
         f'interpolation = "{clip.interpolation.value}"',
         "joints = [" + ", ".join(_toml_str(n) for n in clip.joint_names) + "]",
     ]
+    if clip.camera is not None:
+        lines += ["", "[camera]", f"yaw = {_f(clip.camera.yaw)}",
+                  f"pitch = {_f(clip.camera.pitch)}"]
+    for p in clip.props:
+        lines += ["", "[[props]]", f"name = {_toml_str(p.name)}", f'shape = "{p.shape.value}"',
+                  "size = " + (_f(p.size[0]) if p.shape is PropShape.SPHERE
+                               else "[" + ", ".join(map(_f, p.size)) + "]"),
+                  "color = [" + ", ".join(map(_f, p.color)) + "]",
+                  "xyz = [" + ", ".join(map(_f, p.xyz)) + "]",
+                  "rpy = [" + ", ".join(map(_f, p.rpy)) + "]"]
+        events = [f"{{ t = {_f(e.time)}, attach = {_toml_str(e.link)} }}" if e.link is not None
+                  else f"{{ t = {_f(e.time)}, detach = true }}" for e in p.events]
+        lines.append("events = [" + ", ".join(events) + "]")
     slices = clip.joint_slices()
     for key in clip.keys:
         entries = []

@@ -83,6 +83,8 @@ class OffscreenRenderer:
         pins: Sequence[Any] = (),
         hud: Sequence[str] = (),
         skin: Any = None,
+        props: Any = None,
+        t: float = 0.0,
         **options: Any,
     ) -> np.ndarray:
         """The model at pose ``q`` as an (H, W, 3) uint8 image, top row first.
@@ -91,7 +93,8 @@ class OffscreenRenderer:
         :class:`armik.viewer.scene.SceneOptions` (``axes``, ``grid``, ``shadow``,
         ``selected_link``, ``ghost_q``...). ``hud`` lines are drawn top-left. ``skin``: a
         :class:`~armik.viewer.skin_view.SkinMesh` drawn at the pose instead of the primitives
-        (as the viewer's default look; ``show_model=True`` draws both).
+        (as the viewer's default look; ``show_model=True`` draws both). ``props`` (an
+        :class:`armik.viewer.props.PropScene`) are drawn at clip time ``t`` [s].
         """
         if not self._open:
             raise RuntimeError("OffscreenRenderer.render() outside its `with` block")
@@ -110,6 +113,8 @@ class OffscreenRenderer:
             floor=self.floor_for(model),
             pins=pins,
             options=opts,
+            props=props,
+            t=t,
         )
         if skin is not None:
             skin.update(poses)

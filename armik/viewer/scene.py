@@ -169,17 +169,25 @@ def draw_scene(
     pins: Sequence[PinLike] = (),
     options: SceneOptions = SceneOptions(),
     poses: dict[str, np.ndarray] | None = None,
+    props: Any = None,
+    t: float = 0.0,
 ) -> dict[str, np.ndarray]:
     """Draw one frame's scene (no UI). Returns the link poses used (from ``model.forward(q)``
-    unless ``poses`` is given)."""
+    unless ``poses`` is given). ``props`` (an :class:`armik.viewer.props.PropScene`) are drawn
+    at clip time ``t`` [s], held ones with the links at ``poses``, and cast shadows too."""
     if poses is None:
         poses = model.forward(q)
+    prop_poses = props.poses(t, poses) if props else {}
     centre = np.asarray(floor.centre)
     # the primitives cast the shadow even when a skin is drawn instead of them (the skin
     # is built around them): the shadow is soft enough not to tell the difference
     shadow = options.shadow and options.grid
     if shadow:
-        renderer.shadow_pass(model.links, poses, floor.z, centre, floor.half_extent)
+        if prop_poses:
+            renderer.shadow_pass(props.all_links, {**poses, **prop_poses}, floor.z, centre,
+                                 floor.half_extent)
+        else:
+            renderer.shadow_pass(model.links, poses, floor.z, centre, floor.half_extent)
     background = (floor.z, floor.centre, floor.half_extent) if options.grid else None
     renderer.begin_frame(camera, size, background)
     if options.grid:
@@ -190,6 +198,8 @@ def draw_scene(
         )
         if options.bones and model.joints:
             renderer.draw_lines(bone_segments(model, poses), BONE, 2.0, on_top=False)
+    if prop_poses:
+        renderer.draw_model(props.links, prop_poses)
     if options.ghost_q is not None:
         renderer.draw_model(model.links, model.forward(options.ghost_q), color=GHOST)
     if options.axes:

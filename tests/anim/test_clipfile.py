@@ -112,8 +112,11 @@ def _bad(text: str, tmp_path: Path, model=MODEL):
 @pytest.mark.parametrize(
     "old,new,exc,message",
     [
-        ("version = 1", "version = 2", ConfigError,
-         r"bad\.toml: version: clip format version 2 is not supported; this armik reads version 1"),
+        ("version = 1", "version = 3", ConfigError,
+         r"bad\.toml: version: clip format version 3 is not supported; this armik reads "
+         r"versions 1, 2"),
+        ("version = 1", 'version = 1\n[camera]\nyaw = 0.5', UnknownNameError,
+         r"bad\.toml: camera: unknown key 'camera'"),
         ('model = "toy"', 'model = "tyo"', ConfigError,
          r"bad\.toml: model: the clip is for model 'tyo', not 'toy'"),
         ('"wrist", "spin"]', '"wrsit", "spin"]', UnknownNameError,
@@ -157,3 +160,95 @@ def test_bad_files_give_one_line_errors(tmp_path, old, new, exc, message):
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r"nope\.toml: no such clip file; check the path"):
         load_clip(tmp_path / "nope.toml", MODEL)
+
+
+# ---------------------------------------------------------------- version 2: camera and props
+
+PROPS = GOOD.replace("version = 1", "version = 2", 1).replace("\n[[keys]]", """
+[camera]
+yaw = 0.5
+pitch = 0.3
+
+[[props]]
+name = "block"
+shape = "box"
+size = [0.03, 0.04, 0.05]
+color = [0.9, 0.3, 0.2]
+xyz = [0.2, 0.1, 0.025]
+rpy = [0.0, 0.0, 0.5]
+events = [{ t = 0.5, attach = "l5" }, { t = 1.0, detach = true }]
+
+[[props]]
+name = "ball"
+shape = "sphere"
+size = 0.02
+
+[[keys]]""", 1)
+
+
+def test_version_1_files_load_and_save_as_version_2(tmp_path):
+    old = loads_clip(GOOD, MODEL)
+    assert old.props == () and old.camera is None
+    path = save_clip(old, tmp_path / "c.toml")
+    text = path.read_text()
+    assert "\nversion = 2\n" in text
+    new = load_clip(path, MODEL)
+    assert new == old  # the migration changes nothing but the version
+
+
+def test_props_and_camera_round_trip_exactly(tmp_path):
+    clip = loads_clip(PROPS, MODEL)
+    assert clip.camera is not None and (clip.camera.yaw, clip.camera.pitch) == (0.5, 0.3)
+    block, ball = clip.props
+    assert block.shape.value == "box" and block.size == (0.03, 0.04, 0.05)
+    assert block.color == (0.9, 0.3, 0.2, 1.0) and block.xyz == (0.2, 0.1, 0.025)
+    assert [(e.time, e.link) for e in block.events] == [(0.5, "l5"), (1.0, None)]
+    assert ball.size == (0.02,) and ball.events == () and ball.xyz == (0.0, 0.0, 0.0)
+    back = load_clip(save_clip(clip, tmp_path / "p.toml"), MODEL)
+    assert back == clip
+    # editing keys keeps the props
+    assert clip.with_key(2.0, clip.values[-1]).props == clip.props
+
+
+@pytest.mark.parametrize(
+    "old,new,exc,message",
+    [
+        ('shape = "box"', 'shape = "cube"', UnknownNameError,
+         r"bad\.toml: props\[0\]\.shape: unknown shape 'cube'; "
+         r"known shapes: box, cylinder, sphere"),
+        ('size = [0.03, 0.04, 0.05]', 'size = [0.03, 0.04]', ConfigError,
+         r"bad\.toml: props\[0\]\.size: expected 3 numbers, got \[0\.03, 0\.04\]"),
+        ('size = [0.03, 0.04, 0.05]', 'size = [0.03, -0.04, 0.05]', ConfigError,
+         r"props\[0\]\.size: \[0\.03, -0\.04, 0\.05\] must be positive \[m\]"),
+        ('size = 0.02', 'size = [0.02]', ConfigError,
+         r"props\[1\]\.size: a sphere's size is its radius, one number \[m\]"),
+        ('size = 0.02', 'size = 1e9', ConfigError,
+         r"props\[1\]\.size: 1e\+09 m is out of range"),
+        ('attach = "l5"', 'attach = "l55"', UnknownNameError,
+         r"props\[0\]\.events\[0\]\.attach: unknown link 'l55' in model 'toy' "
+         r"\(did you mean 'l5'"),
+        ('{ t = 1.0, detach = true }', '{ t = 0.5, detach = true }', ConfigError,
+         r"props\[0\]\.events\[1\]\.t: time 0\.5 s is not after the previous event's"),
+        ('{ t = 0.5, attach = "l5" }, ', '', ConfigError,
+         r"props\[0\]\.events\[0\]: detaches at t = 1 s a prop that is not attached"),
+        ('detach = true', 'detach = false', ConfigError,
+         r"props\[0\]\.events\[1\]\.detach: must be true"),
+        ('{ t = 1.0, detach = true }', '{ t = 1.0 }', ConfigError,
+         r"props\[0\]\.events\[1\]\.attach: an event either attaches"),
+        ('color = [0.9, 0.3, 0.2]', 'color = [0.9, 3, 0.2]', ConfigError,
+         r"props\[0\]\.color: .* out of range|props\[0\]\.color: .*outside 0\.\.1"),
+        ('name = "ball"', 'name = "block"', ConfigError,
+         r"bad\.toml: props\[1\]\.name: prop 'block' defined twice"),
+        ("yaw = 0.5", "yaw = 0.5\nroll = 1", UnknownNameError,
+         r"bad\.toml: camera\.roll: unknown key 'roll'"),
+        ("pitch = 0.3", "pitch = 1.6", ConfigError,
+         r"bad\.toml: camera\.pitch: 1\.6 rad is outside -1\.55\.\.1\.55"),
+        ("rpy = [0.0, 0.0, 0.5]", "rpy_deg = [0.0, 0.0, 30]", UnknownNameError,
+         r"props\[0\]\.rpy_deg: unknown key 'rpy_deg' \(did you mean 'rpy'\?\)"),
+    ],
+)
+def test_bad_props_give_one_line_errors(tmp_path, old, new, exc, message):
+    assert old in PROPS
+    with pytest.raises(exc, match=message) as info:
+        _bad(PROPS.replace(old, new, 1), tmp_path)
+    assert "\n" not in str(info.value)

@@ -99,8 +99,9 @@ def test_render_writes_an_mp4_whose_first_frame_is_the_first_key(tmp_path):
     sampler = ClipSampler(clip)
     with OffscreenRenderer(SIZE) as r:
         cam = clip_camera(model, sampler, plan.times)
-        want = r.render(model, np.array(clip.keys[0].q), cam).astype(np.int16)
-        later = r.render(model, sampler.pose(plan.times[27]), cam).astype(np.int16)
+        # a video leaves the skeleton lines out (bones=False)
+        want = r.render(model, np.array(clip.keys[0].q), cam, bones=False).astype(np.int16)
+        later = r.render(model, sampler.pose(plan.times[27]), cam, bones=False).astype(np.int16)
     first = frames[0].astype(np.int16)
 
     def far(a, b):
@@ -211,3 +212,65 @@ def test_render_stops_on_a_signal_leaving_no_file(tmp_path, signame):
     assert [ln for ln in lines if not ln.startswith("render ")] == ["armik: interrupted"]
     assert "wrote" not in stdout
     assert out.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["snake.mp4"]
+
+
+def _red(frame: np.ndarray) -> np.ndarray:
+    f = frame.astype(int)
+    return (f[..., 0] > 150) & (f[..., 1] < 110) & (f[..., 2] < 100)
+
+
+def test_render_draws_the_clips_props_where_the_clip_puts_them(tmp_path):
+    """The pick-and-place block is in the video, where the clip puts it: the pixels that a
+    render with the props has and one without lacks are red, around the block's projection."""
+    from armik.viewer.capture import load_png
+    from armik.viewer.offscreen import OffscreenRenderer
+    from armik.viewer.props import clip_props
+
+    pick = data.builtin_path("clips", "desk_arm_pick_place")
+    plan = render_clip(pick, None, tmp_path / "with", max_seconds=0.1, progress=io.StringIO())
+    video = load_png(tmp_path / "with" / "frame_00000.png")
+    clip = load_clip(pick)
+    model = load_model(clip.model)
+    sampler = ClipSampler(clip)
+    props = clip_props(model, clip)
+    cam = clip_camera(model, sampler, plan.times, props=props, view=clip.camera)
+    q = sampler.pose(0.0)
+    with OffscreenRenderer(SIZE) as r:
+        shown = r.render(model, q, cam, props=props, t=0.0, bones=False)
+        bare = r.render(model, q, cam, bones=False)
+    assert np.abs(video.astype(int) - shown.astype(int)).max() <= 2  # what render writes
+    new = np.abs(shown.astype(int) - bare.astype(int)).max(axis=2) > 40
+    assert new.sum() > 1500, new.sum()  # a 3 x 3 x 5 cm block, near the camera
+    assert _red(shown)[new].mean() > 0.6  # mostly the block's red (the rest: its shadow)
+    x, y, _ = cam.project(np.array(clip.props[0].xyz), SIZE)  # the block's centre [px]
+    ys, xs = np.nonzero(new & _red(shown))
+    assert abs(xs.mean() - x) < 25 and abs(ys.mean() - y) < 25, (xs.mean(), ys.mean(), x, y)
+
+
+def test_title_card_then_caption_band():
+    from armik.viewer.caption import FADE_S, Caption
+    from armik.viewer.window import offscreen_driver, quiet_pygame_environment
+
+    quiet_pygame_environment()
+    with offscreen_driver():
+        cap = Caption("Pick and place", SIZE, card_s=1.5)
+    grey = np.full((SIZE[1], SIZE[0], 3), 100, np.uint8)
+    card = cap.apply(grey, 0.0).astype(int)
+    mid = card[200:340, 200:760]
+    assert (mid.min(axis=2) > 230).sum() > 1500  # big white letters in the middle
+    assert abs(card[5, 5, 0] - 45) <= 1  # the frame behind the card is darkened
+    assert cap.card_weight(1.5) == 1.0 and cap.card_weight(1.5 + FADE_S) == 0.0
+    later = cap.apply(grey, 3.0).astype(int)
+    assert np.array_equal(later[:400], grey[:400].astype(int))  # the picture is left alone ...
+    band = later[470:]
+    assert (band.max(axis=2) < 100).sum() > 10000  # ... above a darker band at the bottom
+    assert (band.min(axis=2) > 200).sum() > 300  # with the caption's letters in it
+    assert np.array_equal(cap.apply(grey, 3.0), later.astype(np.uint8))  # deterministic
+
+
+def test_cli_title_is_checked(tmp_path, capsys):
+    out = tmp_path / "t.mp4"
+    assert main(["render", "hand_count", "-o", str(out), "--title", "  "]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "armik: error: --title must be 1..120 characters of text")
+    assert not out.exists()

@@ -35,6 +35,7 @@ def test_shipped_clip_is_what_the_generator_makes_and_fits_the_limits(name):
                                                              clip.interpolation)
     np.testing.assert_array_equal(made.times, clip.times)
     np.testing.assert_allclose(made.values, clip.values, atol=1e-4)  # IK solver tolerance
+    assert (made.props, made.camera) == (clip.props, clip.camera)
     model = armik.load_model(clip.model)
     assert clip.joint_names == model.joint_names
     assert clip.duration <= 10.0  # renders without --speed
@@ -47,13 +48,44 @@ def test_desk_arm_pick_place_reaches_its_targets():
     model = armik.load_model("desk_arm")
     tip = np.array([0.126, 0.0, 0.0, 1.0])
     by_time = {k.time: k for k in clip.keys}
-    for t, want in ((2.1, [0.17, 0.10, 0.035]), (6.0, [0.17, -0.10, 0.035])):
+    for t, want in ((2.1, [0.17, 0.10, 0.025]), (6.0, [0.17, -0.10, 0.025])):
         T = model.forward(np.array(by_time[t].q))["link5"]
         np.testing.assert_allclose((T @ tip)[:3], want, atol=1e-4)
         assert T[2, 0] < -0.999  # link5's x axis (the gripper) points straight down
     g = model.joint_slice("gripper").start
     assert by_time[2.1].q[g] > by_time[3.4].q[g]  # the gripper closes on the block
     assert by_time[2.1].q[:4] == by_time[3.4].q[:4]  # ... while the arm holds still
+
+
+def test_desk_arm_pick_place_carries_its_block_from_the_pick_to_the_place():
+    from armik.anim.props import prop_tracks
+
+    clip = load_clip(CLIPS / "desk_arm_pick_place.toml")
+    model = armik.load_model("desk_arm")
+    sampler = ClipSampler(clip)
+    (block,) = clip.props
+    assert block.shape.value == "box"
+    (track,) = prop_tracks(clip.props, lambda t: model.forward(sampler.pose(t)))
+
+    def centre(t):
+        return track.pose(t, model.forward(sampler.pose(t)))[:3, 3]
+
+    half_height = block.size[2] / 2.0
+    np.testing.assert_allclose(centre(0.0), [0.17, 0.10, half_height], atol=1e-9)  # on the desk
+    np.testing.assert_allclose(centre(3.3), centre(0.0), atol=1e-9)  # picked up: no jump
+    assert centre(4.7)[2] > half_height + 0.05  # carried well above the desk
+    end = centre(clip.end)
+    np.testing.assert_allclose(end[:2], [0.17, -0.10], atol=2e-3)  # put down at the place
+    assert abs(end[2] - half_height) < 2e-3  # ... standing on the desk, not in the air
+    np.testing.assert_allclose(centre(8.5), end, atol=1e-12)  # released: stays as the arm leaves
+    # while held it sits between the fingers: the closed gap is the block's width
+    g = model.joint_slice("gripper").start
+    closed = sampler.pose(4.7)
+    poses = model.forward(closed)
+    fixed_y = -0.021 + 0.003  # the fixed finger's inner face on link5 [m]
+    moving_y = poses["gripper_link"][:3, 3] @ poses["link5"][:3, 1] - (
+        poses["link5"][:3, 3] @ poses["link5"][:3, 1]) - 0.003
+    assert abs((moving_y - fixed_y) - block.size[1]) < 1e-3, (closed[g], moving_y - fixed_y)
 
 
 def test_desk_arm_clip_fits_the_desk_arm_hardware_limits_as_shipped():

@@ -2,14 +2,16 @@
 
 Every clip is made with the public armik API, so it is reproducible and checked on load:
 
-* ``desk_arm_pick_place.toml``: from a ready pose the desk arm picks a block and puts it down
-  0.2 m away. Each waypoint is an IK solve with two pins on link5 (the gripper tip at the
-  target and a point 5 cm up the wrist above it), so the gripper always approaches vertically.
+* ``desk_arm_pick_place.toml``: from a ready pose the desk arm picks a block (a prop, attached
+  to the gripper while it is closed on it) and puts it down 0.2 m away. Each waypoint is an IK
+  solve with two pins on link5 (the gripper tip at the target and a point 5 cm up the wrist
+  above it), so the gripper always approaches vertically.
   Monotone interpolation: the arm never overshoots a waypoint (what you want near a table), and
   it starts and ends at rest. Slow enough for armik/data/hardware/desk_arm.toml's speed limits.
 * ``planar10_snake.toml``: a travelling sine wave down the 10-link chain, amplitude growing
   towards the tip, two full periods.
-* ``hand_count.toml``: the hand counts one to five from a fist, one finger per second.
+* ``hand_count.toml``: the hand counts one to five from a fist, one finger per second, the
+  wrist bent up so the palm faces the clip's camera.
 * ``humanoid_wave.toml``: the humanoid waves with its right hand while swaying; both feet are
   pinned (IK pins on the feet, targets = their rest positions) at every key, and the floating
   root (the pelvis) is held at rest (a Pin and an Orient on it), so the legs stand still and the
@@ -21,6 +23,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +32,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[2]))
 
 import armik  # noqa: E402  (the checkout, not an installed copy)
+from armik.anim.props import ClipCamera, Prop, PropEvent, PropShape  # noqa: E402
 from armik.anim.spline import Interpolation  # noqa: E402
+from armik.core.so3 import exp_so3  # noqa: E402
 from armik.model.clipfile import empty_clip, load_clip, save_clip  # noqa: E402
 
 
@@ -58,7 +63,8 @@ def desk_arm_pick_place() -> object:
     tip, wrist = (0.126, 0.0, 0.0), (0.076, 0.0, 0.0)  # on link5 [m]
     g = model.joint_slice("gripper")
     opened, closed = 0.012, -0.004  # gripper travel [m]
-    pick, place = np.array([0.17, 0.10, 0.035]), np.array([0.17, -0.10, 0.035])
+    block = (0.03, 0.0322, 0.05)  # [m]: radial, across the fingers (their gap when closed), up
+    pick, place = np.array([0.17, 0.10, 0.025]), np.array([0.17, -0.10, 0.025])
     up = np.array([0.0, 0.0, 0.06])
     ready = np.array([0.17, 0.0, 0.11])
     plan = [  # (t [s], tip target, gripper); repeated poses hold the arm still (PCHIP: v = 0)
@@ -83,7 +89,14 @@ def desk_arm_pick_place() -> object:
         q = _solve(model, pins, q, f"desk_arm at t={t}").copy()
         q[g] = grip
         clip = clip.with_key(t, q)
-    return clip
+    # the block stands where the gripper comes down, turned like the arm reaching it; it is
+    # held from the moment the closing fingers touch it until they start to open
+    yaw = math.atan2(pick[1], pick[0])
+    prop = Prop("block", PropShape.BOX, block, (0.85, 0.3, 0.2, 1.0),
+                (float(pick[0]), float(pick[1]), block[2] / 2.0), (0.0, 0.0, yaw),
+                (PropEvent(3.3, "link5"), PropEvent(6.05)))
+    return replace(clip, props=(prop,), camera=ClipCamera(math.radians(20.0),
+                                                          math.radians(28.0)))
 
 
 # ------------------------------------------------------------------------- planar10
@@ -115,7 +128,10 @@ def hand_count() -> object:
     fist.update(thumb_mcp=d(45.0), thumb_ip=d(60.0))
     open_ = {name: 0.0 for name in fist}
     thumb_in, thumb_out = [d(20.0), d(-10.0), d(-40.0)], [0.0, 0.0, 0.0]
-    wrist = [0.0, d(-15.0), 0.0]  # fingers a little up, towards the viewer
+    # the wrist bent up and turned (near its limits) so the fingers point up and the palm
+    # faces the camera, which looks along the palm's normal from a little above
+    wrist = [d(-58.0), d(-68.0), d(-29.0)]
+    normal = exp_so3(wrist) @ np.array([0.0, 0.0, -1.0])  # the palm faces -z at rest
 
     def pose(extended: int) -> np.ndarray:
         q = model.rest_pose().copy()
@@ -137,7 +153,8 @@ def hand_count() -> object:
     for n in range(1, 6):
         clip = clip.with_key(t + 0.6, pose(n)).with_key(t + 1.1, pose(n))  # move, then hold
         t += 1.1
-    return clip.with_key(t + 0.6, pose(5))
+    clip = clip.with_key(t + 0.6, pose(5))
+    return replace(clip, camera=ClipCamera(math.atan2(normal[1], normal[0]), d(12.0)))
 
 
 # ------------------------------------------------------------------------- humanoid
@@ -166,7 +183,9 @@ def humanoid_wave() -> object:
                 armik.Pin("forearm_r", (0.0, 0.0, 0.0), elbow, weight=0.3)]
         q = _solve(model, pins, q, f"humanoid at t={t:.1f}", tol=1e-4, exact=5)
         clip = clip.with_key(float(t), q)
-    return clip.with_key(7.4, rest).with_key(7.8, rest)
+    clip = clip.with_key(7.4, rest).with_key(7.8, rest)
+    # seen from the front-right: the face and the waving right hand (-y) towards the camera
+    return replace(clip, camera=ClipCamera(math.radians(-25.0), math.radians(12.0)))
 
 
 # ------------------------------------------------------------------------- main
