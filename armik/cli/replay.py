@@ -120,7 +120,8 @@ def play(prep: Prepared, *, port: str | None = None, loops: int = 1, return_home
          hold: bool = False, status: TextIO | None = None, clock: Any = time.monotonic,
          sleep: Any = time.sleep, on_pose: Any = None, on_link: Any = None,
          stop: threading.Event | None = None, retries: int = 2, remote: str | None = None,
-         remote_name: str | None = None, remote_config: Any = None) -> ReplayRecord:
+         remote_name: str | None = None, remote_config: Any = None,
+         on_plan: Any = None) -> ReplayRecord:
     """Connect and play ``prep`` (on the arm served at ``remote`` if given: see
     :mod:`armik.net.remote_replay`); ``on_pose(q)`` sees every command, ``on_link(link)`` the
     HardwareLink once connected, ``stop`` ends the replay early (torque goes off as usual).
@@ -149,8 +150,10 @@ def play(prep: Prepared, *, port: str | None = None, loops: int = 1, return_home
             q_now = clip.values[0].copy()
             q_now[list(prep.q_index)] = present
             home = model.rest_pose() if return_home else None
-            return player.play(plan_replay(clip, q_now, prep.limits.velocity, loops=loops,
-                                           home=home))
+            plan = plan_replay(clip, q_now, prep.limits.velocity, loops=loops, home=home)
+            if on_plan is not None:
+                on_plan(plan)  # before the first command (the view times the props by it)
+            return player.play(plan)
 
 
 def replay_with_view(prep: Prepared, *, max_frames: int | None = None,
@@ -159,14 +162,14 @@ def replay_with_view(prep: Prepared, *, max_frames: int | None = None,
     servos report. Ends when the replay ends or the window closes."""
     from armik.viewer.app import run_viewer
 
-    shown = _ReplayView()
+    shown = _ReplayView(prep.model, prep.clip)
     stop = threading.Event()
     result: dict[str, Any] = {}
 
     def worker() -> None:
         try:
             result["rec"] = play(prep, stop=stop, on_pose=shown.set_pose,
-                                 on_link=shown.set_link, **play_kw)
+                                 on_link=shown.set_link, on_plan=shown.set_plan, **play_kw)
         except BaseException as err:  # handed to the main thread below
             result["err"] = err
         finally:
@@ -192,11 +195,35 @@ class _ReplayView:
     """Both the viewer's link (read-only: the viewer never commands the arm; E and T act) and
     its extension (the model drawn at the commanded pose, the HUD saying so)."""
 
-    def __init__(self) -> None:
+    def __init__(self, model: Any = None, clip: Any = None) -> None:
         self._lock = threading.Lock()
         self._q: np.ndarray | None = None
         self._link: Any = None
         self.done = False
+        self.clip = clip
+        self._props: Any = None
+        if model is not None and clip is not None and clip.props:
+            from armik.viewer.props import PropScene
+
+            self._props = PropScene(model, clip)
+        self._plan: Any = None
+        self.plan_time: float | None = None  # [s] since the first command, by the viewer's dt
+
+    def set_plan(self, plan: Any) -> None:
+        with self._lock:
+            self._plan = plan
+
+    def clip_time(self) -> float:
+        """The clip time [s] the replay is at (for the props): the plan time inside a clip
+        segment; the clip's start before it and between loops, its end after it."""
+        plan, t = self._plan, self.plan_time
+        clip = self.clip
+        if clip is None or plan is None or t is None:
+            return 0.0 if clip is None else float(clip.start)
+        seg = plan.segment_at(t)
+        if seg.label == "clip" or seg.label.startswith("loop"):
+            return float(min(t - seg.start + seg.offset, clip.end))
+        return float(clip.end if seg.label == "return home" else clip.start)
 
     # --- called from the replay thread
     def set_pose(self, q: np.ndarray) -> None:
@@ -244,11 +271,15 @@ class _ReplayView:
             q = self._q
         if q is not None:
             ctx.session.set_q(q, record=False)
+            self.plan_time = 0.0 if self.plan_time is None else self.plan_time + dt
         if self.done:
             ctx.quit_requested = True
 
     def draw_scene(self, ctx: Any) -> None:
-        return None
+        if self._props is None or getattr(ctx, "renderer", None) is None:
+            return
+        scene = self._props
+        ctx.renderer.draw_model(scene.links, scene.poses(self.clip_time(), ctx.session.poses()))
 
     def draw_ui(self, ctx: Any) -> None:
         return None

@@ -29,6 +29,7 @@ from armik.viewer.extension import BaseExtension, ViewerContext
 from armik.viewer.input import Action
 from armik.viewer.messages import MESSAGE_ROOM
 from armik.viewer.panel import PANEL_ROOM
+from armik.viewer.props import PropScene
 
 FRAME = 1.0 / 30.0  # scrub / key-move step [s]
 COARSE = 1.0  # Shift scrub step [s]
@@ -66,6 +67,8 @@ class TimelineExtension(BaseExtension):
         # new one, so "unsaved" is "not that object")
         self._saved: dict[str, Clip] = {} if clip is None else {clip.model: clip}
         self._quit_asked: float | None = None  # ctx.time [s] of the Esc / Q that asked
+        self._props: PropScene | None = None
+        self._props_of: Clip | None = None
 
     # ------------------------------------------------------------------ state helpers
 
@@ -296,6 +299,22 @@ class TimelineExtension(BaseExtension):
                 t, self.playing = clip.end, False
         self.playhead = t
         self._show_playhead(ctx)
+
+    def prop_scene(self, ctx: ViewerContext) -> PropScene | None:
+        """The current clip's props for the model shown (cached until the clip changes)."""
+        clip = self.clip
+        if clip is None or not clip.props or clip.model != ctx.session.model.name:
+            return None
+        if self._props_of is not clip:
+            self._props, self._props_of = PropScene(ctx.session.model, clip), clip
+        return self._props
+
+    def draw_scene(self, ctx: ViewerContext) -> None:
+        """The clip's props at the playhead, held ones on the links as shown."""
+        scene = self.prop_scene(ctx)
+        if scene is None or ctx.renderer is None:
+            return
+        ctx.renderer.draw_model(scene.links, scene.poses(self.playhead, ctx.session.poses()))
 
     def on_model_changed(self, ctx: ViewerContext) -> None:
         """Stop playback and start from 0 s with the new model's clip."""

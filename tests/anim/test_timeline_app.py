@@ -162,3 +162,38 @@ def test_saved_keys_quit_at_once_and_leave_no_recovery_file(app, tmp_path):
     assert a.frame(DT) is False
     assert tl.on_exit(a.ctx) == []
     assert not list(tmp_path.glob("*.recovery.clip.toml"))
+def test_a_clips_props_are_drawn_in_the_window_and_ride_with_the_gripper(monkeypatch, tmp_path):
+    """desk_arm_pick_place in the viewer's timeline: the block is drawn (red pixels the same
+    frame without the clip lacks) where the clip puts it, on the desk at the start and in the
+    gripper, 6 cm up, at 4.7 s."""
+    from armik.model.clipfile import load_clip
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
+    clip = load_clip("desk_arm_pick_place")
+    tl = TimelineExtension(tmp_path / "clip.toml", clip=clip)
+    a = ViewerApp(["desk_arm"], extensions=[tl])
+
+    def red():
+        f = a.pixels.astype(int)
+        return (f[..., 0] > 150) & (f[..., 1] < 110) & (f[..., 2] < 100)
+
+    with a:
+        a.keep_pixels = True
+        a.frame(DT)
+        for t in (0.0, 4.7):
+            tl._set_playhead(a.ctx, t)
+            a.frame(DT)
+            with_block = red()
+            scene = tl.prop_scene(a.ctx)
+            centre = scene.poses(t, a.session.poses())["prop:block"][:3, 3]
+            tl.clip = None  # the same pose without the clip: no block
+            a.frame(DT)
+            block = with_block & ~red()
+            tl.clip = clip
+            assert block.sum() > (300 if t == 0.0 else 100), (t, block.sum())  # held: the
+            # fingers hide part of it
+            x, y, _ = a.ctx.camera.project(centre, a.ctx.frame_size)
+            ys, xs = np.nonzero(block)
+            # within the block's own size on screen (the fingers hide a side of it when held)
+            assert abs(xs.mean() - x) < 30 and abs(ys.mean() - y) < 30, (t, xs.mean(), x)
+        assert centre[2] > 0.08  # lifted: the test looked at the block in the air
