@@ -45,6 +45,10 @@ class VideoWriter:
 
     #: How long ffmpeg may take to finish the file once the last frame is sent [s].
     FINISH_TIMEOUT_S = 120.0
+    #: libx264's speed preset: veryfast took 43 % less ffmpeg CPU than the default (medium)
+    #: on humanoid_wave (1.75 s vs 3.05 s for 234 frames) for a file 3 % smaller at the same
+    #: CRF; ultrafast saved a little more CPU but made the file 3.7x larger.
+    PRESET: str | None = "veryfast"
 
     def __init__(
         self,
@@ -70,6 +74,7 @@ class VideoWriter:
                 "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}", "-pix_fmt", "rgb24",
                 "-r", str(self.fps), "-i", "-", "-an",
                 "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", str(crf),
+                *(["-preset", self.PRESET] if self.PRESET else []),
                 "-movflags", "+faststart", str(output)]
 
     def __enter__(self) -> VideoWriter:
