@@ -21,7 +21,7 @@ def _text_mask(text: str, px: int) -> np.ndarray:
     if not pygame.font.get_init():
         pygame.font.init()
     font = pygame.font.Font(None, px)
-    surf = font.render(text, True, (255, 255, 255))
+    surf = font.render(text, True, (255, 255, 255), (0, 0, 0))  # white on black: coverage
     rgb = pygame.surfarray.array3d(surf).astype(np.float32)  # (w, h, 3)
     return np.ascontiguousarray(rgb[:, :, 0].T / 255.0)
 

@@ -257,7 +257,11 @@ def test_title_card_then_caption_band():
     grey = np.full((SIZE[1], SIZE[0], 3), 100, np.uint8)
     card = cap.apply(grey, 0.0).astype(int)
     mid = card[200:340, 200:760]
-    assert (mid.min(axis=2) > 230).sum() > 1500  # big white letters in the middle
+    assert (mid.min(axis=2) > 230).sum() > 1500  # big white letters in the middle ...
+    letters = np.nonzero(card.min(axis=2) > 230)
+    box = card[letters[0].min():letters[0].max() + 1, letters[1].min():letters[1].max() + 1]
+    assert 0.1 < (box.min(axis=2) > 230).mean() < 0.6  # ... letters, not a white box
+    assert (box.max(axis=2) < 60).mean() > 0.3  # the darkened frame shows between them
     assert abs(card[5, 5, 0] - 45) <= 1  # the frame behind the card is darkened
     assert cap.card_weight(1.5) == 1.0 and cap.card_weight(1.5 + FADE_S) == 0.0
     later = cap.apply(grey, 3.0).astype(int)
@@ -265,6 +269,7 @@ def test_title_card_then_caption_band():
     band = later[470:]
     assert (band.max(axis=2) < 100).sum() > 10000  # ... above a darker band at the bottom
     assert (band.min(axis=2) > 200).sum() > 300  # with the caption's letters in it
+    assert (band.min(axis=2) > 200).mean() < 0.15  # (letters: most of the band stays dark)
     assert np.array_equal(cap.apply(grey, 3.0), later.astype(np.uint8))  # deterministic
 
 
