@@ -124,7 +124,7 @@ class PropTrack:
         """World pose 4x4 of the prop at ``t`` [s], given the link world poses at ``t``."""
         seg = self.segment_at(t)
         if seg.link is None:
-            return seg.T.copy()
+            return np.array(seg.T, dtype=np.float64)
         return np.asarray(link_poses[seg.link] @ seg.T, dtype=np.float64)
 
 
