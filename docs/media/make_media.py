@@ -107,11 +107,19 @@ def _clip_frames(name: str, times: list[float], size: tuple[int, int] = SIZE,
     props = clip_props(model, clip)
     plan = plan_frames(clip.start, clip.end, name=name)
     camera = clip_camera(model, sampler, plan.times, size, props=props, view=clip.camera)
+    from armik.skin.builtin import vertex_colors
+    from armik.skin.choose import skin_for
+
+    worn = skin_for(model, None, None)  # the skin armik render draws (hand, humanoid)
     out = []
     with OffscreenRenderer(size) as r:
+        from armik.viewer.skin_view import SkinMesh
+
+        skin = None if worn is None else SkinMesh(worn, vertex_colors(model, worn))
         caption = Caption(title, size, card_s=0.0) if title else None
         for t in times:
-            frame = r.render(model, sampler.pose(t), camera, props=props, t=t, bones=False)
+            frame = r.render(model, sampler.pose(t), camera, props=props, t=t, bones=False,
+                             skin=skin)
             out.append(caption.apply(frame, 10.0) if caption else frame)
     return out
 
