@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import signal
 import threading
+import time
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
@@ -40,6 +41,7 @@ from armik.hardware.safety import SafetyGate, max_step_ticks
 log = logging.getLogger(__name__)
 
 POSITION_MODE = 3
+CONNECT_PATIENCE_S = 1.0  # [s] a servo silent at connect is asked again for this long
 #: Tolerance [tick] on "present position inside the limits" at connect (about 2 deg).
 START_TOLERANCE = 23
 
@@ -168,20 +170,24 @@ class Arm:
     def _check_models(self) -> None:
         missing: list[int] = []
         answered: list[int] = []
-        for s in self.servos:
-            table = self.tables[s.id]
-            try:
-                number = self.bus.ping(s.id)
-            except ServoTimeout:
-                missing.append(s.id)
-                continue
-            answered.append(s.id)
-            if number != table.number:
-                raise BusError(
-                    f"servo {s.id} ({s.joint}) is a {self.bus.catalog.name_of(number)} "  # type: ignore[union-attr]
-                    f"(model number {number}) but {self._file()} says {table.name} (model number "
-                    f"{table.number}); fix the model in the file or check the servo's ID"
-                )
+        by_id = {s.id: s for s in self.servos}
+        pending = list(by_id)
+        deadline = time.monotonic() + CONNECT_PATIENCE_S
+        while True:
+            for sid in pending:
+                try:
+                    number = self.bus.ping(sid)
+                except ServoTimeout:
+                    missing.append(sid)
+                    continue
+                answered.append(sid)
+                self._check_model_number(by_id[sid], number)
+            if not missing or time.monotonic() >= deadline:
+                break
+            # a servo still booting, or a reply lost on a busy host: ask the silent ones again
+            time.sleep(0.1)
+            pending, missing = missing, []
+        answered.sort()
         baud = self.config.bus.baud
         if missing and not answered:
             raise ServoTimeout(
@@ -195,6 +201,15 @@ class Arm:
                 f"servo {names} did not answer a ping at {baud} baud on {self.port}; servos "
                 f"{', '.join(map(str, answered))} did; check its cable and ID ('armik scan')",
                 servo_id=missing[0],
+            )
+
+    def _check_model_number(self, s: Any, number: int) -> None:
+        table = self.tables[s.id]
+        if number != table.number:
+            raise BusError(
+                f"servo {s.id} ({s.joint}) is a {self.bus.catalog.name_of(number)} "  # type: ignore[union-attr]
+                f"(model number {number}) but {self._file()} says {table.name} (model number "
+                f"{table.number}); fix the model in the file or check the servo's ID"
             )
 
     def rejoin(self, sid: int) -> None:

@@ -140,3 +140,17 @@ def test_stuck_sdk_port_flag_is_recovered(planar_cfg, catalog, serve):
     with Arm(planar_cfg, catalog, port=port, retries=5) as arm:
         arm.bus._port.is_using = True  # as left by an exception in the middle of a transaction
         assert arm.read_positions().tolist() == [2048, 2048, 2048]
+
+
+def test_a_servo_silent_for_the_first_pings_is_asked_again(desk_cfg, catalog, serve):
+    # a reply lost at connect (a servo still booting, or a busy host) is not a missing servo:
+    # the silent ones are pinged again for CONNECT_PATIENCE_S before connect gives up
+    from sim.faults import parse_fault
+
+    bus = sim_for(desk_cfg)
+    port = serve(bus)
+    bus.inject(11, parse_fault("11:drop:3")[1])  # 3 replies lost: more than one round's 2 tries
+    with Arm(desk_cfg, catalog, port=port, retries=1) as arm:
+        assert arm.connected
+    pings = [e for e in bus.log if e.name == "PING" and e.servo_id == 11]
+    assert len(pings) >= 4
