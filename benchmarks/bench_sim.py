@@ -11,12 +11,20 @@ pty served by ``python3 -m sim`` in its own process. Figures: medians and p95 of
 per-cycle times from one run; "med/comp" = measured median cycle time / computed wire time
 (target with wire timing: within 15 %), "min/comp" the same for the fastest cycle (what the
 emulation gives when the shared machine does not preempt the host).
+
+``--starvation S`` instead measures what the tests' in-process servers suffer: the pty served
+by a thread of this process (no wire timing, 1 Mbps, 4 servos), one sync write + sync read
+every 2 ms for S seconds, with the SDK's own busy-polling PortHandler and with a port whose
+empty read waits in select() (tests/sim's fixtures); timed-out cycles in percent. Start CPU
+hogs beside it to see the difference (``timeout 600 python3 -c 'while 1: pass' &``).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import select
 import signal
 import statistics
 import subprocess
@@ -73,6 +81,70 @@ def run_cycles(port: Any, ids: list[int], seconds: float) -> tuple[list[float], 
             time.sleep(0.05)
             port.clearPort()
     return times, failures
+
+
+class WaitingPort(dxl.PortHandler):  # type: ignore[misc]
+    """The SDK's PortHandler whose empty read waits up to 1 ms in select() (the GIL released)
+    instead of returning at once; the same as tests/sim's ``WaitingPort``."""
+
+    def readPort(self, length: int) -> bytes:  # noqa: N802 - PortHandler's name; the SDK calls it
+        data: bytes = self.ser.read(length)
+        if not data and select.select([self.ser.fd], [], [], 0.001)[0]:
+            data = self.ser.read(length)
+        return data
+
+
+def starvation(client: str, seconds: float) -> tuple[int, int, list[float]]:
+    """Cycles, timed-out cycles and the answered cycles' times [s] of a 2 ms-paced loop
+    against a pty served by a thread of this process, with ``client`` = "busy-poll" (the
+    SDK's PortHandler) or "waiting" (:class:`WaitingPort`)."""
+    ids = [1, 2, 3, 4]
+    bus = SimBus([SimServo(i, "XM430-W350") for i in ids], baud=1_000_000, log_limit=1000)
+    times: list[float] = []
+    failures = 0
+    with bus.serve_pty() as path:
+        port = (WaitingPort if client == "waiting" else dxl.PortHandler)(path)
+        port.openPort()
+        port.setBaudRate(1_000_000)
+        ph = dxl.PacketHandler(2.0)
+        sw = dxl.GroupSyncWrite(port, ph, GOAL, L)
+        sr = dxl.GroupSyncRead(port, ph, PRESENT, L)
+        for i in ids:
+            sw.addParam(i, list((2048).to_bytes(4, "little")))
+            sr.addParam(i)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            t0 = time.perf_counter()
+            sw.txPacket()
+            result = sr.txRxPacket()
+            if result == dxl.COMM_SUCCESS:
+                times.append(time.perf_counter() - t0)
+            else:
+                failures += 1
+                time.sleep(0.05)
+                port.clearPort()
+            time.sleep(0.002)
+        port.closePort()
+    return len(times) + failures, failures, times
+
+
+def main_starvation(seconds: float, runs: int) -> None:
+    """Print the starvation rows, the two clients alternating ``runs`` times."""
+    load_before = load_average()
+    rows = []
+    for _ in range(max(1, runs)):
+        for client in ("busy-poll", "waiting"):
+            rows.append((client, *starvation(client, seconds)))
+    print(f"load average (1 min) {load_before:.1f} before, {load_average():.1f} after, on "
+          f"{os.cpu_count()} cores; pty served by a thread, 1 Mbps, no wire timing, 4 servos")
+    print(f"{'client':<10} {'cycles':>7} {'timeouts':>8} {'%':>6} {'median ms':>9} "
+          f"{'p99 ms':>7} {'max ms':>7}")
+    for client, cycles, failed, times in rows:
+        times.sort()
+        p99 = times[int(0.99 * (len(times) - 1))] if times else math.nan
+        print(f"{client:<10} {cycles:7d} {failed:8d} {100 * failed / max(1, cycles):6.2f} "
+              f"{statistics.median(times) * 1e3 if times else math.nan:9.2f} "
+              f"{p99 * 1e3:7.2f} {times[-1] * 1e3 if times else math.nan:7.2f}")
 
 
 def bench_process(n: int, baud: int, rdt: int, wire: bool, seconds: float
@@ -139,7 +211,12 @@ def main() -> None:
     ap.add_argument("--rdt", type=int, action="append", help="Return Delay Time (0, 250)")
     ap.add_argument("--transport", action="append",
                     help="in-process, pty, pty si, pty proc")
+    ap.add_argument("--starvation", type=float, metavar="S",
+                    help="only the in-process starvation probe, S seconds per run")
     args = ap.parse_args()
+    if args.starvation:
+        main_starvation(args.starvation, args.runs)
+        return
     rows = []
     load_before = load_average()
     for n in args.servos or (4, 12):

@@ -232,18 +232,31 @@ class PtyServer:
                     continue
                 now = self.bus_time() - self.lead_in_s  # when the host wrote it
                 baud = self.client_baud()
-                for reply in self.bus.receive(data, now, baud):
-                    self._send(reply)
+                self._send(self.bus.receive(data, now, baud))
                 last = time.monotonic()
         except BaseException as err:  # pragma: no cover - reported to the owner
             self.error = err
             raise
 
-    def _send(self, reply: Reply) -> None:
-        due = reply.at + self._t0 - self.lead_out_s  # lands when due, after the pty's hop
-        if due > time.monotonic():
-            wait_until(due)
-        view = memoryview(reply.data)
+    def _send(self, replies: list[Reply]) -> None:
+        """Write each reply when it is due (less the pty's hop); the replies already due by
+        then leave together in one write: without wire timing a whole sync read's statuses
+        are one write, not one per servo (every write lets the GIL go, and a thread of this
+        process that polls the port may then hold it for a switch interval)."""
+        i = 0
+        while i < len(replies):
+            due = replies[i].at + self._t0 - self.lead_out_s  # lands when due, after the hop
+            if due > time.monotonic():
+                wait_until(due)
+            now = time.monotonic()
+            j = i + 1
+            while j < len(replies) and replies[j].at + self._t0 - self.lead_out_s <= now:
+                j += 1
+            self._write(b"".join(r.data for r in replies[i:j]))
+            i = j
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
         while view:
             try:
                 n = os.write(self._master, view)

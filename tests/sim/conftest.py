@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import pytest
-from simbus_fixtures import Sdk, dxl, make_bus
+from simbus_fixtures import Sdk, WaitingPort, make_bus
 
 from sim import SimBus
 
@@ -18,7 +18,7 @@ def bus() -> SimBus:
 @pytest.fixture
 def pty_sdk(bus: SimBus) -> Iterator[Sdk]:
     with bus.serve_pty() as path:
-        port = dxl.PortHandler(path)
+        port = WaitingPort(path)
         assert port.openPort()
         assert port.setBaudRate(1_000_000)
         try:

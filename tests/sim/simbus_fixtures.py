@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import time
 
 import pytest
@@ -12,6 +13,27 @@ dxl = pytest.importorskip("dynamixel_sdk")
 
 IDS = (1, 2, 3, 4)
 MODELS = ("XM430-W350", "XL430-W250", "XL330-M288", "XM430-W350")
+
+
+class WaitingPort(dxl.PortHandler):  # type: ignore[misc,name-defined]
+    """The SDK's PortHandler, except that a read finding nothing waits up to 1 ms in select()
+    for a byte instead of returning at once.
+
+    The SDK polls ``readPort`` in a tight Python loop until its reply is complete. When the sim
+    serves the pty from a thread of the same process (``bus.serve_pty()``), that loop holds the
+    GIL the server needs to read the instruction and answer: Python hands it over only once a
+    switch interval (5 ms) has passed per hand-over, and on a loaded host, where the polling
+    thread is also preempted while holding it, replies missed the SDK's ~34 ms timeout
+    (``benchmarks/bench_sim.py --starvation``, two CPU hogs, load 7-11: 6-33 % of cycles
+    timed out with the SDK's port, 0-0.17 % with this one). select() releases the GIL until a
+    byte arrives, as a blocking driver would; framing, CRC and timeouts stay the SDK's.
+    ``test_sim_cli`` keeps the SDK's own PortHandler against a sim in its own process."""
+
+    def readPort(self, length: int) -> bytes:  # noqa: N802 - PortHandler's name; the SDK calls it
+        data: bytes = self.ser.read(length)
+        if not data and select.select([self.ser.fd], [], [], 0.001)[0]:
+            data = self.ser.read(length)
+        return data
 
 
 def make_bus(**kw: object) -> SimBus:

@@ -28,6 +28,11 @@ def test_silent_servo_executes_but_never_answers(pty_sdk: Sdk) -> None:
     pty_sdk.bus.inject(2, Silent())
     assert pty_sdk.raw.ping(pty_sdk.port, 2)[1] == dxl.COMM_RX_TIMEOUT
     assert pty_sdk.raw.write1ByteTxRx(pty_sdk.port, 2, LED, 1)[0] == dxl.COMM_RX_TIMEOUT
+    # executed, though never answered: the SDK gives up after ~34 ms whether or not the server
+    # thread has taken the packet yet (a loaded host may starve it longer), so wait for the sim
+    deadline = time.monotonic() + 10.0
+    while pty_sdk.bus.servo(2).read_register("LED") != 1 and time.monotonic() < deadline:
+        time.sleep(0.005)
     assert pty_sdk.bus.servo(2).read_register("LED") == 1
     pty_sdk.bus.inject(2, ClearFaults())
     assert pty_sdk.ph.ping(pty_sdk.port, 2)[1] == dxl.COMM_SUCCESS

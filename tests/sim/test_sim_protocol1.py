@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from simbus_fixtures import Retrying, dxl
+from simbus_fixtures import Retrying, WaitingPort, dxl
 
 from sim import SimBus, SimServo
 from sim.protocol1 import Parser1, checksum, encode1
@@ -52,7 +52,7 @@ def mixed() -> Iterator[tuple[SimBus, object]]:
     a.write_register("Protocol Type", 1)
     bus = SimBus([a, b])
     with bus.serve_pty() as path:
-        port = dxl.PortHandler(path)
+        port = WaitingPort(path)
         assert port.openPort()
         yield bus, port
         port.closePort()

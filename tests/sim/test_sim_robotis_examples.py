@@ -14,7 +14,7 @@ import time
 from collections.abc import Iterator
 
 import pytest
-from simbus_fixtures import dxl, ok, settle
+from simbus_fixtures import WaitingPort, dxl, ok, settle
 
 from sim import SimBus, SimServo
 from sim import faults as F
@@ -40,7 +40,7 @@ class Example:
 
     def __init__(self, bus: SimBus, path: str) -> None:
         self.bus = bus
-        self.port = dxl.PortHandler(path)
+        self.port = WaitingPort(path)
         assert self.port.openPort()
         assert self.port.setBaudRate(BAUDRATE)
         self.ph = dxl.PacketHandler(2.0)
@@ -338,7 +338,7 @@ def test_factory_reset_example(lost: str | None) -> None:
     bus = SimBus([servo], baud=1_000_000, boot_time_s=0.2)
     servo.write_register("Return Delay Time", 0)  # an EEPROM setting the reset restores
     with bus.serve_pty() as path:
-        port = dxl.PortHandler(path)
+        port = WaitingPort(path)
         assert port.openPort() and port.setBaudRate(1_000_000)
         ex = Example.__new__(Example)
         ex.bus, ex.port, ex.ph = bus, port, dxl.PacketHandler(2.0)

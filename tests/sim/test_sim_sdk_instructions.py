@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from simbus_fixtures import IDS, Sdk, dxl, ok
+from simbus_fixtures import IDS, Sdk, WaitingPort, dxl, ok
 
 from sim import HardwareFault, SimBus, SimServo
 from sim.protocol import Instruction, encode
@@ -119,7 +119,7 @@ def test_reboot_resets_ram_keeps_eeprom_and_clears_hardware_error(pty_sdk: Sdk) 
 def test_factory_reset_options() -> None:
     bus = SimBus([SimServo(5, "XM430-W350"), SimServo(6, "XL430-W250")], baud=57600)
     with bus.serve_pty() as path:
-        port = dxl.PortHandler(path)
+        port = WaitingPort(path)
         assert port.openPort() and port.setBaudRate(57600)
         ph = dxl.PacketHandler(2.0)
         for i in (5, 6):

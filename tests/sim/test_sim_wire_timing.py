@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from simbus_fixtures import IDS, dxl, make_bus, ok
+from simbus_fixtures import IDS, WaitingPort, dxl, make_bus, ok
 
 from sim import SimBus, SimServo
 from sim.protocol import Instruction, encode
@@ -73,7 +73,7 @@ def test_sdk_round_trip_takes_at_least_the_wire_time(transport: str) -> None:
 
     if transport == "pty":
         with bus.serve_pty() as path:
-            port = dxl.PortHandler(path)
+            port = WaitingPort(path)
             assert port.openPort() and port.setBaudRate(57600)
             times = measure(port)
             port.closePort()
@@ -110,7 +110,7 @@ def test_a_spinning_server_answers_while_busy_and_after_going_idle() -> None:
     server = PtyServer(bus, spin_s=0.005)
     path = server.start()
     try:
-        port = dxl.PortHandler(path)
+        port = WaitingPort(path)
         assert port.openPort() and port.setBaudRate(1_000_000)
         ph = dxl.PacketHandler(2.0)
         got = [ok(ph.ping, port, i)[0] for i in IDS]  # back to back: read while spinning
@@ -164,3 +164,20 @@ def test_the_pty_hop_taken_off_is_measured_and_bounded() -> None:
         assert (plain.lead_in_s, plain.lead_out_s) == (0.0, 0.0)
     finally:
         plain.stop()
+
+
+def test_replies_already_due_leave_in_one_write_and_later_ones_when_due() -> None:
+    from sim.transport import PtyServer
+    from sim.wire import Reply
+
+    server = PtyServer(make_bus(), compensate=False)
+    writes: list[tuple[float, bytes]] = []
+    server._write = lambda data: writes.append((time.monotonic(), data))  # type: ignore[method-assign]
+    server._t0 = time.monotonic()  # bus time 0 = now
+    now = server.bus_time()
+    due = [Reply(now - 0.001, b"a", 1), Reply(now, b"bb", 2), Reply(now + 0.02, b"c", 3),
+           Reply(now + 0.02, b"dd", 4)]
+    server._send(due)
+    # the two already due: one write; the two due 20 ms later: one write, not before then
+    assert [d for _, d in writes] == [b"abb", b"cdd"]
+    assert writes[1][0] >= server._t0 + now + 0.02
