@@ -28,7 +28,7 @@ def test_every_command_is_listed():
     assert {" ".join(c) for c in COMMANDS} == {
         "info", "view", "pose", "ports", "scan", "setup-motors", "calibrate", "mirror", "demo",
         "serve", "render", "replay", "record", "sim", "skin", "skin export", "skin check",
-        "skin twist-demo"}
+        "skin twist-demo", "teleop"}
 
 
 @pytest.mark.parametrize("path", [c for c in COMMANDS if c != ("sim",)], ids=" ".join)
@@ -55,8 +55,8 @@ def test_armik_sim_help_says_armik_sim(capsys):
     assert out.startswith("usage: armik sim ")
     assert "python3 -m sim" not in out and "``" not in out
     assert "Example: armik sim --hardware desk_arm" in " ".join(out.split())
-    assert re.search(r"--hardware FILE\s+hardware file, or a hardware name \(desk_arm, planar3\)",
-                     out)
+    assert re.search(r"--hardware FILE\s+hardware file, or a hardware name \(desk_arm,\s+"
+                     r"koch_follower,\s+koch_leader,\s+planar3\)", out)
 
 
 def test_armik_help_lists_examples(capsys):
@@ -68,11 +68,12 @@ def test_armik_help_lists_examples(capsys):
 
 
 def test_unknown_model_names_the_built_ins_and_the_other_ways(capsys):
-    assert main(["info", "nosuch"]) == 2
+    assert main(["info", "nosuchmodel"]) == 2  # ("nosuch" is close enough to suggest koch)
     err = capsys.readouterr().err
-    assert err == ("armik: error: unknown model 'nosuch'; known models: desk_arm, hand, humanoid, "
-                   "planar2, planar3, planar10; or give a .toml or .urdf file path, or put "
-                   f"nosuch.toml in {err.rsplit(' in ', 1)[1].strip()}\n")
+    assert err == ("armik: error: unknown model 'nosuchmodel'; known models: desk_arm, hand, "
+                   "humanoid, koch, planar2, planar3, planar10; or give a .toml or .urdf file "
+                   "path, or put "
+                   f"nosuchmodel.toml in {err.rsplit(' in ', 1)[1].strip()}\n")
     assert err.rstrip().endswith("/models") and "load_model" not in err
 
 

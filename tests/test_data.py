@@ -23,10 +23,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_shipped_names_are_the_files_in_the_package():
-    assert data.builtin_names("models") == ("desk_arm", "hand", "humanoid", "planar2", "planar3",
-                                            "planar10")
+    assert data.builtin_names("models") == ("desk_arm", "hand", "humanoid", "koch", "planar2",
+                                            "planar3", "planar10")
     assert set(data.builtin_names("models")) == set(BUILTIN_NAMES)
-    assert data.builtin_names("hardware") == ("desk_arm", "planar3")
+    assert data.builtin_names("hardware") == ("desk_arm", "koch_follower", "koch_leader",
+                                              "planar3")
     assert data.builtin_names("clips") == ("desk_arm_pick_place", "hand_count", "humanoid_wave",
                                            "planar10_snake")
     for kind in data.KINDS:
@@ -92,7 +93,7 @@ def test_calibration_of_a_shipped_file_goes_to_the_user_folder(monkeypatch, tmp_
     # the calibration file of a shipped hardware file is no hardware name of its own
     (tmp_path / "hardware").mkdir()
     (tmp_path / "hardware" / "desk_arm.calibration.toml").write_text("")
-    assert data.names("hardware") == ("desk_arm", "planar3")
+    assert data.names("hardware") == ("desk_arm", "koch_follower", "koch_leader", "planar3")
 
 
 def test_sim_gets_a_path_for_a_hardware_name(monkeypatch, tmp_path):

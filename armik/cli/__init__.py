@@ -28,6 +28,7 @@ _COMMAND_MODULES = (
     "armik.cli.pose",
     "armik.cli.hardware",
     "armik.cli.serve",
+    "armik.cli.teleop",
     "armik.cli.anim",
     "armik.cli.sim",
     "armik.cli.skin",

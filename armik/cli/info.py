@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         sub, "info", help="print a model's links, joints, kinds, axes, limits and DOF",
         description="Print a model's tree: every link, and every joint with its kind, axis, "
         "limits and its place in q, then the number of degrees of freedom. MODEL is "
-        "a built-in name (planar2, planar3, planar10, hand, humanoid, desk_arm), a model in "
+        "a built-in name (planar2, planar3, planar10, hand, humanoid, desk_arm, koch), a model in "
         "the user folder ($ARMIK_HOME, else ~/.config/armik), or a .toml / .urdf file.",
         example=["armik info planar3", "armik info my_arm.urdf"])
     p.add_argument("model", help="model name, or a .toml / .urdf file")

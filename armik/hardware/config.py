@@ -311,7 +311,7 @@ def _tick_range(s: ServoConfig, catalog: Catalog) -> tuple[float, float]:
 def parse_hardware(data: Mapping[str, Any], path: Path, catalog: Catalog) -> HardwareConfig:
     """Validate an already-parsed TOML document (see module docstring)."""
     top = Fields(data, path, "")
-    top.check_keys(("bus", "servo"))
+    top.check_keys(("bus", "servo", "teleop"))  # [teleop]: armik.hardware.teleop reads it
     bus = _parse_bus(top.table_of("bus"))
     entries = top.each("servo")
     if not entries:

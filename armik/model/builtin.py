@@ -7,7 +7,7 @@ from pathlib import Path
 from armik import data
 
 #: The shipped models, in the order the viewer lists them.
-BUILTIN_NAMES = ("planar2", "planar3", "planar10", "hand", "humanoid", "desk_arm")
+BUILTIN_NAMES = ("planar2", "planar3", "planar10", "hand", "humanoid", "desk_arm", "koch")
 
 
 def builtin_names() -> tuple[str, ...]:

@@ -12,7 +12,7 @@ from armik.core.spec import JointKind
 
 def test_builtin_names():
     assert armik.builtin_names() == ("planar2", "planar3", "planar10", "hand", "humanoid",
-                                     "desk_arm")
+                                     "desk_arm", "koch")
 
 
 def test_every_builtin_loads_and_has_geometry():
