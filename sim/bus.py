@@ -223,7 +223,6 @@ class SimBus:
         """Bytes from the host at bus time ``t`` -> replies, in wire order."""
         baud = client_baud or self.baud
         with self._lock:
-            self.advance_to(t)
             out: list[Reply] = []
             work: list[tuple[int, Callable[[list[Slot], float], list[Outgoing]]]] = []
             for pkt in self._parser.feed(data):
@@ -235,6 +234,8 @@ class SimBus:
                         self._v1.execute, p1.packet_id, p1.inst, p1.params, p1.checksum_ok)))
             else:
                 self._parser1.reset()
+            if not work:  # no complete packet yet: time still moves on (each packet below
+                self.advance_to(t)  # advances to its own arrival, which is never before t)
             wire = self._wire
             for raw_length, execute in work:
                 t_in = wire.arrival(t, raw_length, baud)

@@ -125,9 +125,9 @@ def encode(packet_id: int, inst: int, params: bytes = b"") -> bytes:
     """A complete packet: header, ID, length, INST, stuffed params, CRC."""
     body = stuff(bytes([inst]) + bytes(params))
     length = len(body) + 2
-    head = HEADER + bytes([packet_id & 0xFF, length & 0xFF, length >> 8])
-    crc = crc16(body, crc16(head))
-    return head + body + bytes([crc & 0xFF, crc >> 8])
+    packet = HEADER + bytes([packet_id & 0xFF, length & 0xFF, length >> 8]) + body
+    crc = crc16(packet)  # one pass over header and body (the CRC runs on from one to the other)
+    return packet + bytes([crc & 0xFF, crc >> 8])
 
 
 def encode_status(servo_id: int, error: int, params: bytes = b"") -> bytes:
