@@ -78,9 +78,9 @@ def run_teleop(args: argparse.Namespace) -> int:
     from armik.hardware.teleop import check_leader_kinds, read_teleop_map
 
     if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise ConfigError(f"--seconds {args.seconds:g} must be > 0", field="--seconds")
+        raise ConfigError(f"must be > 0, got {args.seconds:g}", field="--seconds")
     if not (math.isfinite(args.tol_deg) and args.tol_deg > 0):
-        raise ConfigError(f"--tol-deg {args.tol_deg:g} must be > 0", field="--tol-deg")
+        raise ConfigError(f"must be > 0, got {args.tol_deg:g}", field="--tol-deg")
     calibration = not args.no_calibration
     fcfg, catalog = load_config(args.follower, calibration=calibration)
     teleop_map = read_teleop_map(fcfg)
@@ -96,7 +96,7 @@ def run_teleop(args: argparse.Namespace) -> int:
     check_leader_kinds(teleop_map, fcfg, lcfg)
     mapping = teleop_map.bind(lmodel, fcfg.path)
     if args.record is not None and args.record.suffix != ".toml":
-        raise ConfigError(f"--record {args.record}: a clip is a .toml file", field="--record")
+        raise ConfigError(f"a clip is a .toml file, got {args.record}", field="--record")
     session = TeleopSession(args, fcfg, lcfg, catalog, fmodel, lmodel, mapping)
     recorded = session.run()
     if args.record is not None:

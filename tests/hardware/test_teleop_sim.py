@@ -255,3 +255,15 @@ def test_with_the_window_the_follower_still_follows_and_torque_goes_off(catalog,
     assert p.returncode == 130
     assert not any(s.torque_on for s in fbus.servos)
     assert not any(s.torque_on for s in lbus.servos)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--seconds", "-1"), "armik: error: --seconds: must be > 0, got -1\n"),
+    (("--record", "take.csv"), "armik: error: --record: a clip is a .toml file, got take.csv\n"),
+    (("--leader", "planar3"), "teleop.joint[0].leader_joint: unknown leader joint "
+     "'shoulder_pan'; known leader joints: j1, j2, j3\n"),
+])
+def test_bad_arguments_are_one_line_and_exit_2(args, message):
+    out = run_armik("teleop", "--follower", "koch_follower", "--no-view", *args)
+    assert out.returncode == 2 and out.stderr.endswith(message), out.stderr
+    assert out.stderr.count("\n") == 1
