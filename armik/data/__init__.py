@@ -4,8 +4,9 @@ armik ships three kinds of file as package data, read with :mod:`importlib.resou
 installed wheel finds them exactly as a checkout does:
 
 * ``models``: ``armik/data/models/<name>.toml`` (planar2, planar3, planar10, hand, humanoid,
-  desk_arm)
-* ``hardware``: ``armik/data/hardware/<name>.toml`` (desk_arm, planar3)
+  desk_arm, koch)
+* ``hardware``: ``armik/data/hardware/<name>.toml`` (desk_arm, koch_follower, koch_leader,
+  planar3)
 * ``clips``: ``armik/data/clips/<name>.toml`` (desk_arm_pick_place, hand_count, humanoid_wave,
   planar10_snake)
 

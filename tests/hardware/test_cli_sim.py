@@ -239,7 +239,8 @@ def test_unknown_hardware_name_suggests():
     assert r.returncode == 2
     assert r.stderr.strip().startswith(
         "armik: error: unknown hardware file 'desk_ram' (did you mean 'desk_arm'?); known "
-        "hardware files: desk_arm, planar3; or give a .toml file path, or put desk_ram.toml in ")
+        "hardware files: desk_arm, koch_follower, koch_leader, planar3; or give a .toml file "
+        "path, or put desk_ram.toml in ")
     assert r.stderr.count("\n") == 1
 
 
