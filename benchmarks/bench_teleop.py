@@ -5,8 +5,8 @@ Two simulated buses in processes of their own (``python3 -m sim --hardware koch_
 ``koch_follower``, as ``armik teleop`` starts them), the leader moved through the sim's stdin
 (``1:hand:40``); the moment the sim reports the move on its stderr is the start; the end is the
 first cycle whose goal for that servo reflects it (``Stream.last_sent``). The stepping is the
-one ``armik teleop`` runs (:class:`armik.hardware.teleop.Teleop`, one step per follower
-period). Target: the median within two cycles.
+one ``armik teleop`` runs (:class:`armik.hardware.teleop.Teleop`, ``STEPS_PER_CYCLE`` steps
+per follower period). Target: the median within two cycles.
 
 Run by hand: ``python3 benchmarks/bench_teleop.py [--trials N]``.
 """
@@ -32,7 +32,7 @@ from armik.hardware.config import load_hardware, q_index  # noqa: E402
 from armik.hardware.link import HardwareLink  # noqa: E402
 from armik.hardware.registers import load_catalog  # noqa: E402
 from armik.hardware.stream import Stream  # noqa: E402
-from armik.hardware.teleop import Teleop, read_teleop_map  # noqa: E402
+from armik.hardware.teleop import STEPS_PER_CYCLE, Teleop, read_teleop_map  # noqa: E402
 from benchmarks._common import load_average, median_p95  # noqa: E402
 
 HW = ROOT / "armik" / "data" / "hardware"
@@ -75,7 +75,7 @@ def main() -> None:
                 next_t = time.monotonic()
                 while not stop.is_set():
                     teleop.step(time.monotonic())
-                    next_t += fstream.period
+                    next_t += fstream.period / STEPS_PER_CYCLE
                     stop.wait(max(0.0, next_t - time.monotonic()))
 
             thread = threading.Thread(target=pump, daemon=True)

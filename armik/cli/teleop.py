@@ -115,6 +115,7 @@ class TeleopSession:
         self.mapping = mapping
         self.times: list[float] = []
         self.poses: list[np.ndarray] = []
+        self._every = 0.9 / fcfg.bus.stream_hz  # record about one pose a stream cycle [s]
 
     def run(self) -> tuple[list[float], list[np.ndarray]]:
         """Connect both arms, stream until --seconds, Ctrl-C, SIGTERM or a lost bus; returns
@@ -150,7 +151,7 @@ class TeleopSession:
         return self.times, self.poses
 
     def _sample(self, t: float, flink: Any) -> None:
-        if self.args.record is None:
+        if self.args.record is None or (self.times and t - self.times[-1] < self._every):
             return
         q = flink.read()
         if q is not None:
@@ -159,9 +160,10 @@ class TeleopSession:
 
     def _headless(self, teleop: Any, lstream: Any, fstream: Any, flink: Any) -> None:
         from armik.hardware.stream import StreamState
+        from armik.hardware.teleop import STEPS_PER_CYCLE
 
         a = self.args
-        period = fstream.period
+        period = fstream.period / STEPS_PER_CYCLE
         t0 = next_t = time.monotonic()
         last_print = -math.inf
         print("teleop: move the leader by hand; Ctrl-C stops (the follower's torque goes off)",
@@ -195,6 +197,7 @@ class TeleopSession:
         thread steps the teleop at the stream rate, whatever the frame rate."""
         from armik.cli.hardware import MIRROR_MAX_FPS, _preload_viewer
         from armik.cli.teleop_view import TeleopExtension, TeleopLink
+        from armik.hardware.teleop import STEPS_PER_CYCLE
         from armik.viewer.app import run_viewer
 
         _preload_viewer()
@@ -207,7 +210,7 @@ class TeleopSession:
                 t = time.monotonic() - t0
                 teleop.step(t)
                 self._sample(t, flink)
-                next_t += fstream.period
+                next_t += fstream.period / STEPS_PER_CYCLE
                 stop.wait(max(0.0, next_t - time.monotonic()))
 
         f_index = flink.q_index

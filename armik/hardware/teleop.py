@@ -39,6 +39,10 @@ from armik.hardware.config import HardwareConfig
 from armik.model.fields import ANGLE_DEG, LENGTH, Fields
 from armik.model.files import parse_toml, read_text
 
+#: Teleop steps per follower stream cycle: the leader's latest pose reaches the follower's next
+#: cycle within half a cycle of being read, not a whole one (a step is a read and a command).
+STEPS_PER_CYCLE = 2
+
 _TELEOP_KEYS = ("leader", "joint")
 _JOINT_KEYS = ("joint", "leader_joint", "direction", "scale", "offset_deg", "offset_m")
 MAX_SCALE = 100.0
