@@ -150,8 +150,9 @@ class TeleopSession:
                     self._view(teleop, fstream, flink)
         return self.times, self.poses
 
-    def _sample(self, t: float, flink: Any) -> None:
-        if self.args.record is None or (self.times and t - self.times[-1] < self._every):
+    def _sample(self, t: float, flink: Any, force: bool = False) -> None:
+        if self.args.record is None or (
+                not force and self.times and t - self.times[-1] < self._every):
             return
         q = flink.read()
         if q is not None:
@@ -184,7 +185,17 @@ class TeleopSession:
         except KeyboardInterrupt:
             if a.record is None:
                 raise
+            self._last_sample(t0, fstream, flink)
         self._print_status(lstream, fstream)
+
+    def _last_sample(self, t0: float, fstream: Any, flink: Any) -> None:
+        """The recording ends where the follower stands when the user stops: one more pose,
+        measured by a stream cycle that began after the stop (waits at most 0.5 s)."""
+        start = fstream.stats().cycles
+        deadline = time.monotonic() + 0.5
+        while fstream.stats().cycles < start + 2 and time.monotonic() < deadline:
+            time.sleep(fstream.period / 2)
+        self._sample(time.monotonic() - t0, flink, force=True)
 
     @staticmethod
     def _print_status(lstream: Any, fstream: Any) -> None:
@@ -245,6 +256,8 @@ class TeleopSession:
             thread.join(timeout=5.0)
             for sig, handler in old:
                 signal.signal(sig, handler)
+        if self.args.record is not None:
+            self._last_sample(t0, fstream, flink)
         if interrupted and self.args.record is None:
             raise KeyboardInterrupt
 
