@@ -86,3 +86,21 @@ def test_subprocess_one_line(tmp_path, what, module, name, content, argv, needle
     o = F.run_subprocess([*argv, str(p)], module=module, until="serving")
     assert not o.problem and o.rc == 2, (o.problem, o.stderr)
     assert needle in o.stderr, o.stderr
+
+
+def test_the_hang_alarm_counts_cpu_time_and_stops_a_blocked_run():
+    import time
+
+    def spin():
+        while True:
+            pass
+
+    t0, c0 = time.monotonic(), time.process_time()
+    with pytest.raises(F.Hang), F._alarm(0.3, 60.0):
+        spin()
+    # CPU time, however long the host made it take (the kernel's CPU accounting and Python's
+    # clock differ by a few scheduler ticks)
+    assert time.process_time() - c0 >= 0.25
+    with pytest.raises(F.Hang), F._alarm(60.0, 0.3):
+        time.sleep(30)  # blocked: no CPU time passes, the wall clock stops it
+    assert time.monotonic() - t0 < 30

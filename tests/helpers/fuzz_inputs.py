@@ -296,22 +296,35 @@ class Outcome:
         return ""
 
 
+#: The wall-clock backstop of an in-process run, as a multiple of its CPU budget: only a run
+#: that blocks (waits without computing) meets it; a loaded host slows every run alike.
+WALL_PER_CPU = 6.0
+
+
 @contextlib.contextmanager
-def _alarm(seconds: float) -> Iterator[None]:
+def _alarm(cpu_s: float, wall_s: float) -> Iterator[None]:
+    """Raise :class:`Hang` after ``cpu_s`` of this process's CPU time (a run that computes
+    forever) or ``wall_s`` of wall clock (a run that blocks), whichever comes first. CPU time
+    does not stretch when other processes share the cores; wall clock does."""
+
     def fire(signum: int, frame: object) -> None:
         raise Hang()
 
-    old = signal.signal(signal.SIGALRM, fire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    old = {sig: signal.signal(sig, fire) for sig in (signal.SIGPROF, signal.SIGALRM)}
+    signal.setitimer(signal.ITIMER_PROF, cpu_s)
+    signal.setitimer(signal.ITIMER_REAL, wall_s)
     try:
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def run_inprocess(argv: list[str], budget_s: float = 20.0) -> Outcome:
-    """``armik.cli.main(argv)`` here, stdout/stderr captured, at most ``budget_s``."""
+    """``armik.cli.main(argv)`` here, stdout/stderr captured, at most ``budget_s`` of CPU time
+    (and ``WALL_PER_CPU`` times that of wall clock)."""
     from armik.cli import main
 
     err, out = io.StringIO(), io.StringIO()
@@ -319,7 +332,8 @@ def run_inprocess(argv: list[str], budget_s: float = 20.0) -> Outcome:
     handlers = root.handlers[:]
     root.handlers.clear()  # main's basicConfig then logs to this run's stderr
     try:
-        with _alarm(budget_s), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with _alarm(budget_s, WALL_PER_CPU * budget_s), contextlib.redirect_stdout(out), \
+                contextlib.redirect_stderr(err):
             try:
                 rc = main(argv)
             except SystemExit as e:
