@@ -28,6 +28,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -311,8 +312,9 @@ def _alarm(cpu_s: float, wall_s: float) -> Iterator[None]:
         raise Hang()
 
     old = {sig: signal.signal(sig, fire) for sig in (signal.SIGPROF, signal.SIGALRM)}
+    t0 = time.monotonic()
     signal.setitimer(signal.ITIMER_PROF, cpu_s)
-    signal.setitimer(signal.ITIMER_REAL, wall_s)
+    outer, _ = signal.setitimer(signal.ITIMER_REAL, wall_s)  # pytest-timeout's, if running
     try:
         yield
     finally:
@@ -320,6 +322,8 @@ def _alarm(cpu_s: float, wall_s: float) -> Iterator[None]:
         signal.setitimer(signal.ITIMER_PROF, 0)
         for sig, handler in old.items():
             signal.signal(sig, handler)
+        if outer > 0:  # the test's own timeout goes on with what is left of it
+            signal.setitimer(signal.ITIMER_REAL, max(1e-3, outer - (time.monotonic() - t0)))
 
 
 def run_inprocess(argv: list[str], budget_s: float = 20.0) -> Outcome:
