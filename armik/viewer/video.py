@@ -170,14 +170,22 @@ class VideoWriter:
         if exc_type is not None or self.frames == 0:
             self._kill()  # interrupted, failed, or nothing to show: no file
             return
-        status = self._finish()
+        try:
+            status = self._finish()
+        except BaseException:  # a signal while ffmpeg finishes the file: ffmpeg and no file
+            self._kill()
+            raise
         if status != 0:
             raise self._failure(status)
         self._proc = None
         if self._log is not None:
             self._log.close()
             self._log = None
-        self._target.commit()
+        try:
+            self._target.commit()
+        except BaseException:  # an OutputError, or a signal between the mode copy and rename
+            self._target.discard()
+            raise
 
 
 class PngFrames:

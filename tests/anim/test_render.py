@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import re
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -170,9 +171,10 @@ def test_render_on_a_full_disk_is_one_error_line_no_file_and_the_old_one_kept(tm
     assert len(errors) == 1 and errors[0].startswith(f"armik: error: cannot write {out}: ffmpeg")
 
 
-def _render_until_it_runs(tmp_path: Path, out: Path):
-    """A background ``armik render`` of the 8 s snake clip (240 frames), returned once its
-    first progress line shows the frames are being encoded."""
+def _render_until_it_runs(tmp_path: Path, out: Path, *extra: str, fraction: float = 0.0):
+    """A background ``armik render`` of the 8 s snake clip (240 frames; ``extra`` arguments
+    may shorten it), returned once a progress line shows at least ``fraction`` of the frames
+    were sent to the encoder (0: the first line)."""
     import os
     import select
     import subprocess
@@ -181,16 +183,21 @@ def _render_until_it_runs(tmp_path: Path, out: Path):
 
     env = dict(os.environ, SDL_VIDEODRIVER="offscreen", PYOPENGL_PLATFORM="egl",
                SDL_AUDIODRIVER="dummy", PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "armik", "render", str(SNAKE), "-o", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "armik", "render", str(SNAKE), "-o", str(out),
+                             *extra],
                             cwd=tmp_path, env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    first = ""
-    while not first and time.monotonic() < deadline and proc.poll() is None:
+    seen = ""
+    while time.monotonic() < deadline and proc.poll() is None:
         if select.select([proc.stderr], [], [], 1.0)[0]:
-            first = proc.stderr.readline()
-    assert "frames" in first, first
-    return proc, first
+            line = proc.stderr.readline()
+            seen += line
+            done = re.search(r" (\d+)/(\d+) frames", line)
+            if done and int(done.group(1)) >= fraction * int(done.group(2)):
+                break
+    assert "frames" in seen and proc.poll() is None, (seen, proc.poll())
+    return proc, seen
 
 
 @pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
@@ -211,3 +218,30 @@ def test_render_stops_on_a_signal_leaving_no_file(tmp_path, signame):
     assert [ln for ln in lines if not ln.startswith("render ")] == ["armik: interrupted"]
     assert "wrote" not in stdout
     assert out.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["snake.mp4"]
+
+
+@pytest.mark.parametrize("fraction", [0.5, 1.0], ids=["half the frames", "every frame sent"])
+def test_sigterm_while_encoding_or_finishing_leaves_no_file(tmp_path, fraction):
+    """SIGTERM half-way through, and once every frame is sent (the window closes and ffmpeg
+    finishes the file): exit 130, one line, no file (ffmpeg is stopped, its temporary file
+    removed) and the old one kept."""
+    import signal
+
+    out = tmp_path / "snake.mp4"
+    out.write_bytes(b"old")
+    proc, seen = _render_until_it_runs(tmp_path, out, "--max-seconds", "1", fraction=fraction)
+    try:
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait()
+    lines = [*seen.strip().splitlines(), *stderr.strip().splitlines()]
+    if proc.returncode == 0:  # ffmpeg and the rename beat the signal: then the file is whole
+        assert fraction == 1.0 and "wrote 30 frames" in stdout, (stdout, lines)
+        assert out.read_bytes()[4:8] == b"ftyp"
+    else:
+        assert proc.returncode == 130, (proc.returncode, lines)
+        assert [ln for ln in lines if not ln.startswith("render ")] == ["armik: interrupted"]
+        assert "wrote" not in stdout and out.read_bytes() == b"old"
+    assert [p.name for p in tmp_path.iterdir()] == ["snake.mp4"]

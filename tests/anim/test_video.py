@@ -51,6 +51,29 @@ def test_interrupted_export_leaves_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_an_interrupt_while_ffmpeg_finishes_stops_it_and_leaves_no_file(tmp_path):
+    """A Ctrl-C or SIGTERM after the last frame, while ffmpeg writes the trailer: ffmpeg (in
+    its own session, so the signal never reached it) is stopped, its temporary file removed."""
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"old")
+    w = VideoWriter(out, (64, 48))
+    with pytest.raises(KeyboardInterrupt):
+        with w:
+            for k in range(5):
+                w.write(_frame(10 * k))
+            proc = w._proc
+            real_wait = proc.wait
+
+            def interrupted_wait(timeout=None):
+                proc.wait = real_wait
+                raise KeyboardInterrupt
+
+            proc.wait = interrupted_wait
+    assert proc.poll() is not None  # killed and reaped, not left encoding
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+    assert out.read_bytes() == b"old"
+
+
 def test_video_writer_refuses_odd_sizes_and_missing_folders(tmp_path):
     with pytest.raises(armik.ArmikError, match="must be even"), VideoWriter(tmp_path / "a.mp4",
                                                                             (63, 48)):
