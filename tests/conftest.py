@@ -1,6 +1,11 @@
 """Suite-wide setup: the suite behaves the same however it was started, and every test runs
 with an empty user folder (``$ARMIK_HOME``), so files in the real ``~/.config/armik`` cannot
-change which model, hardware file or clip a name means."""
+change which model, hardware file or clip a name means.
+
+The suite runs on pytest-xdist workers (``-n auto`` in pyproject.toml, at most
+:data:`MAX_WORKERS`); nothing is shared between tests beyond their own ``tmp_path``, ptys and
+private X servers. The slowest files are sent to the workers first, so that no worker is left
+with one of them at the end while the other idles."""
 
 from __future__ import annotations
 
@@ -10,8 +15,127 @@ from collections.abc import Iterator
 
 import pytest
 
+#: Workers for ``-n auto``: one per core, at most two (more only queue for the same cores, and
+#: the timing-sensitive tests -- ptys, streams, Xvfb -- get less of a core each).
+MAX_WORKERS = 2
+
+#: Test files that take the longest (measured, seconds of CPU on the 2-core machine), run
+#: first; the rest keep their order.
+SLOW_FIRST = (
+    "tests/test_wheel.py",
+    "tests/test_fuzz_inputs.py",
+    "tests/hardware/test_cli_sim.py",
+    "tests/anim/test_render.py",
+    "tests/core/test_codegen.py",
+    "tests/viewer/test_viewer_app.py",
+    "tests/viewer/test_view_signals.py",
+    "tests/core/test_step_reference.py",
+    "tests/core/test_reference.py",
+    "tests/hardware/test_stream_sim.py",
+    "tests/sim/test_sim_cli.py",
+)
+
+
+#: Tests that measure against a real clock through a pty, a stream or an X server, which
+#: failed on a loaded host (issue 11) or beside the other worker: each runs alone (marked
+#: ``serial``; the other worker waits between its tests, see :func:`pytest_runtest_protocol`).
+SERIAL = (
+    "tests/hardware/test_bus_resync.py::",
+    "tests/hardware/test_mirror_view.py::",
+    "tests/hardware/test_stream_sim.py::test_every_goal_received_is_inside_limits_and_step_",
+    "tests/hardware/test_stream_sim.py::test_present_velocity_in_joint_units",
+    "tests/hardware/test_cli_sim.py::test_torque_off_after_a_signal_to_a_running_mirror",
+    "tests/viewer/test_viewer_xvfb.py::",
+)
+
+#: The environment variable naming this session's folder (made by the controller, inherited
+#: by its workers; a second suite on the machine has its own).
+_SESSION_DIR = "ARMIK_TEST_SESSION_DIR"
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    return max(1, min(MAX_WORKERS, len(os.sched_getaffinity(0))))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    rank = {path: k for k, path in enumerate(SLOW_FIRST)}
+
+    def key(item: pytest.Item) -> int:
+        return rank.get(item.nodeid.split("::", 1)[0], len(rank))
+
+    items.sort(key=key)  # stable: within a file, and among the rest, the order stays
+    for item in items:
+        if item.nodeid.startswith(SERIAL):
+            item.add_marker(pytest.mark.serial)
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    """On xdist workers: a ``serial`` test runs while no other test of this session does.
+    Every test holds the lock ``run`` shared, a serial one exclusive; ``gate`` is held while a
+    lock on ``run`` is taken, and by a serial test until it ends, so that a waiting serial test
+    is not starved by the other worker's stream of short tests. Taken outside pytest-timeout's
+    wrapper (tryfirst): the wait is not part of any test's timeout."""
+    folder = os.environ.get(_SESSION_DIR)
+    if folder is None or not hasattr(item.config, "workerinput"):
+        yield
+        return
+    import fcntl
+
+    serial = item.get_closest_marker("serial") is not None
+    with open(os.path.join(folder, "gate"), "a") as gate, \
+            open(os.path.join(folder, "run"), "a") as run:
+        fcntl.flock(gate, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(run, fcntl.LOCK_EX if serial else fcntl.LOCK_SH)
+        finally:
+            if not serial:
+                fcntl.flock(gate, fcntl.LOCK_UN)
+        yield  # closing the files releases both locks
+
+
+def _compile_once(config: pytest.Config) -> None:
+    """With PYTHONDONTWRITEBYTECODE set, every process this suite starts (the workers and the
+    ~170 ``python -m armik`` / ``-m sim`` children) compiles armik and sim from source again.
+    Instead they share one bytecode cache in a temporary folder (PYTHONPYCACHEPREFIX), removed
+    at the end: still nothing is written beside the sources."""
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE") or hasattr(config, "workerinput"):
+        return
+    import tempfile
+
+    config.stash[_PYCACHE] = folder = tempfile.mkdtemp(prefix="armik-tests-pycache-")
+    os.environ.pop("PYTHONDONTWRITEBYTECODE")
+    os.environ["PYTHONPYCACHEPREFIX"] = folder
+
+
+_PYCACHE = pytest.StashKey[str]()
+_FOLDER = pytest.StashKey[str]()
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    session = config.stash.get(_FOLDER, None)
+    if session is not None:
+        import shutil
+
+        shutil.rmtree(session, ignore_errors=True)
+        os.environ.pop(_SESSION_DIR, None)
+    folder = config.stash.get(_PYCACHE, None)
+    if folder is not None:
+        import shutil
+
+        shutil.rmtree(folder, ignore_errors=True)
+        os.environ.pop("PYTHONPYCACHEPREFIX", None)
+        os.environ["PYTHONDONTWRITEBYTECODE"] = "1"
+
 
 def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "serial: runs while no other test of the session does")
+    if not hasattr(config, "workerinput"):  # the controller (or a run without workers)
+        import tempfile
+
+        config.stash[_FOLDER] = folder = tempfile.mkdtemp(prefix="armik-tests-")
+        os.environ[_SESSION_DIR] = folder
+    _compile_once(config)
     # A command started with `&` from a non-interactive shell (a script running two suites side
     # by side, CI steps in the background) starts with SIGINT ignored, and every process it
     # spawns inherits that: an `armik mirror` under test then ignored the test's Ctrl-C and
