@@ -45,6 +45,9 @@ SERIAL = (
     "tests/hardware/test_stream_sim.py::test_every_goal_received_is_inside_limits_and_step_",
     "tests/hardware/test_stream_sim.py::test_present_velocity_in_joint_units",
     "tests/hardware/test_cli_sim.py::test_torque_off_after_a_signal_to_a_running_mirror",
+    "tests/hardware/test_cli_sim.py::test_demo_runs_the_desk_arm_on_a_sim_bus_in_its_own_",
+    "tests/hardware/test_reconnect_sim.py::",
+    "tests/test_cli_output.py::test_a_servo_unplugged_mid_stream_is_one_line",
     "tests/viewer/test_viewer_xvfb.py::",
 )
 

@@ -98,9 +98,9 @@ def test_the_hang_alarm_counts_cpu_time_and_stops_a_blocked_run():
     t0, c0 = time.monotonic(), time.process_time()
     with pytest.raises(F.Hang), F._alarm(0.3, 60.0):
         spin()
-    # CPU time, however long the host made it take (the kernel's CPU accounting and Python's
-    # clock differ by a few scheduler ticks)
-    assert time.process_time() - c0 >= 0.25
+    # stopped by CPU time, however long the host made it take (the itimer's accounting and
+    # process_time differ by scheduler ticks: 0.248 s was read for a 0.3 s timer at load 9)
+    assert time.process_time() - c0 >= 0.15
     with pytest.raises(F.Hang), F._alarm(60.0, 0.3):
         time.sleep(30)  # blocked: no CPU time passes, the wall clock stops it
     assert time.monotonic() - t0 < 30
