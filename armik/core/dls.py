@@ -21,7 +21,7 @@ import numpy as np
 
 from armik.core import codegen, normal_equations
 from armik.core import kernel as K
-from armik.core.limits import TWO_PI
+from armik.core.limits import TWO_PI, clamp_step, speed_caps
 from armik.core.linsolve import solve3, solve_spd
 from armik.core.pins import Pin
 from armik.core.solver import solver_for
@@ -341,10 +341,7 @@ class Problem:
 
     def set_speed_caps(self, dt: float) -> None:
         """Also cap each |dq_i| at ``velocity_i * dt`` (the model's velocity limits, [s])."""
-        vel = self.model_velocity
-        self.caps = [vel[qi] * dt for qi in self.st.qcols]
-        if not any(math.isfinite(c) for c in self.caps):
-            self.caps = None
+        self.caps = speed_caps(self.model_velocity, self.st.qcols, dt)
 
     def _unscaled(self, dq: list[float]) -> list[float]:
         """The step in q from the step of the stiffness-scaled problem (``W_q^-1/2 dq``)."""
@@ -352,20 +349,7 @@ class Problem:
         return dq if sc is None else [v * f for v, f in zip(dq, sc)]
 
     def _clamp(self, dq: list[float], max_step: float) -> list[float]:
-        """Scale dq (keeping its direction) so no entry exceeds max_step or its speed cap."""
-        if not dq:
-            return dq
-        f = 1.0
-        big = max(map(abs, dq))
-        if big > max_step:
-            f = max_step / big
-        caps = self.caps
-        if caps is not None:
-            for v, cap in zip(dq, caps):
-                a = abs(v) * f
-                if a > cap:
-                    f *= cap / a
-        return dq if f == 1.0 else [v * f for v in dq]
+        return clamp_step(dq, max_step, self.caps)
 
     def step(self, ev: Eval, cols: list[list[K.P3]], lam: float, max_step: float) -> list[float]:
         """The next q (a new list) from ``ev``: damped direction, step clamp, active-set limits."""

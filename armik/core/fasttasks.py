@@ -26,9 +26,10 @@ from numpy.typing import NDArray
 
 from armik.core import codegen
 from armik.core import kernel as K
-from armik.core.limits import TWO_PI
+from armik.core.limits import TWO_PI, clamp_step, speed_caps
 from armik.core.linsolve import FULL_MAX, solve_spd_full
 from armik.core.pins import Pin
+from armik.core.so3 import quat9, rotvec3
 from armik.core.solver import solver_for
 from armik.core.tasks import Aim, Orient, Posture
 from armik.core.tree import Model
@@ -52,27 +53,9 @@ def supports(model: Model, tasks: Sequence[object]) -> bool:
 # ---------------------------------------------------------------------------- float SO(3)
 
 def log9(m: K.R9) -> K.P3:
-    """Principal rotation vector [rad] of a row-major rotation (Shepperd's quaternion, then
-    ``2 atan2(|v|, w)``), the operations of :func:`armik.core.so3.log_so3`."""
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        w, x, y, z = 1.0 + tr, m21 - m12, m02 - m20, m10 - m01
-    elif m00 >= m11 and m00 >= m22:
-        w, x, y, z = m21 - m12, 1.0 + m00 - m11 - m22, m01 + m10, m02 + m20
-    elif m11 >= m22:
-        w, x, y, z = m02 - m20, m01 + m10, 1.0 - m00 + m11 - m22, m12 + m21
-    else:
-        w, x, y, z = m10 - m01, m02 + m20, m12 + m21, 1.0 - m00 - m11 + m22
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    w, x, y, z = w / n, x / n, y / n, z / n
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 / max(w, 1e-300) if s < 1e-12 else 2.0 * math.atan2(s, w) / s
-    return k * x, k * y, k * z
+    """Principal rotation vector [rad] of a row-major rotation: :func:`armik.core.so3.quat9`
+    then :func:`armik.core.so3.rotvec3`, the operations of :func:`armik.core.so3.log_so3`."""
+    return rotvec3(*quat9(*m))
 
 
 def jr_inv9(x: float, y: float, z: float) -> K.R9:
@@ -429,9 +412,8 @@ class FastTaskProblem:
     # ------------------------------------------------------------------ the step
 
     def set_speed_caps(self, dt: float) -> None:
-        """Also cap each |dq_i| at ``velocity_i * dt`` [s]."""
-        vel = self.model._velocity_list
-        self.caps = [vel[qi] * dt for qi in self.plan.qcols]
+        """Also cap each |dq_i| at ``velocity_i * dt`` (the model's velocity limits, [s])."""
+        self.caps = speed_caps(self.model._velocity_list, self.plan.qcols, dt)
 
     def _direction(self, J: F64, e: F64, lam: float, free: list[int] | None) -> list[float]:
         """:func:`armik.core.reference.direction` over the compact ``free`` columns (None: all
@@ -471,17 +453,7 @@ class FastTaskProblem:
         return dq
 
     def _clamp(self, dq: list[float], max_step: float) -> list[float]:
-        f = 1.0
-        big = max(map(abs, dq)) if dq else 0.0
-        if big > max_step:
-            f = max_step / big
-        caps = self.caps
-        if caps is not None:
-            for v, cap in zip(dq, caps):
-                a = abs(v) * f
-                if a > cap:
-                    f *= cap / a
-        return dq if f == 1.0 else [v * f for v in dq]
+        return clamp_step(dq, max_step, self.caps)
 
     def step(self, ev: FastEval, J: F64, lam: float, max_step: float) -> list[float]:
         """The next q (a new list) from ``ev``: :func:`armik.core.reference.step` (damped

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,6 +11,29 @@ from numpy.typing import NDArray
 
 F64 = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
+
+
+def speed_caps(velocity: Sequence[float], qcols: Sequence[int], dt: float) -> list[float] | None:
+    """Per-column step caps ``velocity[q] * dt`` [rad or m] for the q entries ``qcols``; None
+    when every one is infinite (no cap to apply)."""
+    caps = [velocity[qi] * dt for qi in qcols]
+    return caps if any(math.isfinite(c) for c in caps) else None
+
+
+def clamp_step(dq: list[float], max_step: float, caps: list[float] | None) -> list[float]:
+    """``dq`` scaled (its direction kept) so no entry exceeds ``max_step`` or its cap."""
+    if not dq:
+        return dq
+    f = 1.0
+    big = max(map(abs, dq))
+    if big > max_step:
+        f = max_step / big
+    if caps is not None:
+        for v, cap in zip(dq, caps):
+            a = abs(v) * f
+            if a > cap:
+                f *= cap / a
+    return dq if f == 1.0 else [v * f for v in dq]
 
 
 def wrap_angle(v: float, base: float) -> float:

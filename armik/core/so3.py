@@ -78,11 +78,10 @@ def axis_angle_matrix(axis: Sequence[float] | F64, angle: float) -> F64:
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
-def _quat4(R: F64) -> tuple[float, float, float, float]:
-    """Shepperd's method on Python floats for one 3x3 matrix: (w, x, y, z), w >= 0, unit."""
-    m00, m01, m02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
-    m10, m11, m12 = float(R[1, 0]), float(R[1, 1]), float(R[1, 2])
-    m20, m21, m22 = float(R[2, 0]), float(R[2, 1]), float(R[2, 2])
+def quat9(m00: float, m01: float, m02: float, m10: float, m11: float, m12: float,
+          m20: float, m21: float, m22: float) -> tuple[float, float, float, float]:
+    """Shepperd's method on the nine Python floats of a row-major rotation: (w, x, y, z),
+    ``w >= 0``, unit (the float path of :func:`quat_from_matrix`)."""
     tr = m00 + m11 + m22
     if tr >= m00 and tr >= m11 and tr >= m22:
         w, x, y, z = 1.0 + tr, m21 - m12, m02 - m20, m10 - m01
@@ -96,6 +95,13 @@ def _quat4(R: F64) -> tuple[float, float, float, float]:
     if w < 0.0:
         n = -n
     return w / n, x / n, y / n, z / n
+
+
+def _quat4(R: F64) -> tuple[float, float, float, float]:
+    """:func:`quat9` of one 3x3 matrix."""
+    return quat9(float(R[0, 0]), float(R[0, 1]), float(R[0, 2]),
+                 float(R[1, 0]), float(R[1, 1]), float(R[1, 2]),
+                 float(R[2, 0]), float(R[2, 1]), float(R[2, 2]))
 
 
 def quat_from_matrix(R: F64) -> F64:
@@ -142,12 +148,17 @@ def quat_from_rotvec(phi: Sequence[float] | F64) -> F64:
     return np.concatenate(([math.cos(half)], k * p))
 
 
-def _rotvec4(w: float, x: float, y: float, z: float) -> F64:
+def rotvec3(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Principal rotation vector [rad] of a unit quaternion, on Python floats."""
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     s = math.sqrt(x * x + y * y + z * z)
     k = 2.0 / max(w, 1e-300) if s < 1e-12 else 2.0 * math.atan2(s, w) / s
-    return np.array([k * x, k * y, k * z])
+    return k * x, k * y, k * z
+
+
+def _rotvec4(w: float, x: float, y: float, z: float) -> F64:
+    return np.array(rotvec3(w, x, y, z))
 
 
 def rotvec_from_quat(q: Sequence[float] | F64) -> F64:
