@@ -509,29 +509,14 @@ def _view(model, link, max_frames: int | None,  # type: ignore[no-untyped-def]
     once. Either way the caller's context managers then switch torque off. ``start`` is
     called once the window is open and has drawn its first frames (the stream's start)."""
     from armik.cli.hardware_view import MirrorExtension
+    from armik.cli.quit_signals import quit_on_signals
     from armik.viewer.app import run_viewer
     from armik.viewer.timeline import anim_extensions  # K captures the servos in follow mode
 
     ext = MirrorExtension(link, on_ready=start)
-    interrupted: list[int] = []
-
-    def on_signal(signum: int, frame: object) -> None:
-        if interrupted:
-            raise KeyboardInterrupt
-        interrupted.append(signum)
-        ext.quit = True
-
-    main = threading.current_thread() is threading.main_thread()
-    old = [(sig, signal.signal(sig, on_signal)) for sig in (signal.SIGINT, signal.SIGTERM)] \
-        if main else []
-    try:
-        run_viewer([model], link=link, extensions=(ext, *anim_extensions()), max_frames=max_frames,
-                   max_fps=MIRROR_MAX_FPS)
-    finally:
-        for sig, handler in old:
-            signal.signal(sig, handler)
-    if interrupted:
-        raise KeyboardInterrupt
+    with quit_on_signals() as stop:
+        run_viewer([model], link=link, extensions=(stop, ext, *anim_extensions()),
+                   max_frames=max_frames, max_fps=MIRROR_MAX_FPS)
 
 
 def run_demo(args: argparse.Namespace) -> int:

@@ -24,7 +24,6 @@ class MirrorExtension(BaseExtension):
 
     def __init__(self, link: ArmLink, *, on_ready: Callable[[], object] | None = None) -> None:
         self.link = link
-        self.quit = False  # set from a signal handler: leave the window loop at the next frame
         self.on_ready = on_ready  # called once the window is up (mirror: start the stream)
         self._frames = 0
 
@@ -64,8 +63,6 @@ class MirrorExtension(BaseExtension):
         if self.on_ready is not None and self._frames > self.READY_AFTER_FRAMES:
             ready, self.on_ready = self.on_ready, None
             ready()
-        if self.quit:
-            ctx.quit_requested = True
 
     def hud_lines(self, ctx: ViewerContext) -> list[str]:
         """The status lines of the link: bus rate [Hz], latency [ms], torque or follow, faults."""

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import signal
 import sys
 import threading
 import time
@@ -207,6 +206,7 @@ class TeleopSession:
         """The window: the follower's measured pose, the leader's (mapped) as the ghost. A pump
         thread steps the teleop at the stream rate, whatever the frame rate."""
         from armik.cli.hardware import MIRROR_MAX_FPS, _preload_viewer
+        from armik.cli.quit_signals import quit_on_signals
         from armik.cli.teleop_view import TeleopExtension, TeleopLink
         from armik.hardware.teleop import STEPS_PER_CYCLE
         from armik.viewer.app import run_viewer
@@ -235,31 +235,23 @@ class TeleopSession:
             return q
 
         ext = TeleopExtension(TeleopLink(flink), leader_pose)
-        interrupted: list[int] = []
-
-        def on_signal(signum: int, frame: object) -> None:
-            if interrupted:
-                raise KeyboardInterrupt
-            interrupted.append(signum)
-            ext.quit = True
-
-        main = threading.current_thread() is threading.main_thread()
-        old = [(sig, signal.signal(sig, on_signal)) for sig in (signal.SIGINT, signal.SIGTERM)
-               ] if main else []
         thread = threading.Thread(target=pump, name="armik-teleop", daemon=True)
-        thread.start()
+        closed = False  # the window closed by itself (or at a first signal's next frame)
         try:
-            run_viewer([self.fmodel], link=ext.link, extensions=(ext,),
-                       max_frames=self.args.max_frames, max_fps=MIRROR_MAX_FPS)
-        finally:
-            stop.set()
-            thread.join(timeout=5.0)
-            for sig, handler in old:
-                signal.signal(sig, handler)
+            with quit_on_signals() as quit_ext:
+                thread.start()
+                try:
+                    run_viewer([self.fmodel], link=ext.link, extensions=(quit_ext, ext),
+                               max_frames=self.args.max_frames, max_fps=MIRROR_MAX_FPS)
+                    closed = True
+                finally:
+                    stop.set()
+                    thread.join(timeout=5.0)
+        except KeyboardInterrupt:
+            if self.args.record is None or not closed:
+                raise  # nothing to save, or a second signal: stop at once
         if self.args.record is not None:
             self._last_sample(t0, fstream, flink)
-        if interrupted and self.args.record is None:
-            raise KeyboardInterrupt
 
 
 def _save(args: argparse.Namespace, model: Any, recorded: tuple[list[float], list[np.ndarray]]
