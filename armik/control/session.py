@@ -664,13 +664,14 @@ class PosingSession:
             self.q = np.asarray(q, dtype=np.float64)
             self.last_steps = self.steps_per_frame
             return self.steps_per_frame
-        if self._settled is not None and self._settled == self._task_key():
+        key = self._task_key()
+        if self._settled is not None and self._settled == key:
             self.converged = True
             return 0
         t0 = clock()
         n = 0
         self.converged = False
-        if self._task_key() != self._last_key:  # the user moved something: relax again
+        if key != self._last_key:  # the user moved something: relax again
             self._relaxing = self.posture_weight > 0.0 and not self.model.uniform_stiffness
             self._relax_left = RELAX_STEPS
             if self._reference is None:
