@@ -7,7 +7,9 @@ gets silence, and sleeps until each reply is due when the bus emulates wire timi
 
 from __future__ import annotations
 
+import array
 import contextlib
+import fcntl
 import math
 import os
 import pty
@@ -17,6 +19,7 @@ import termios
 import threading
 import time
 import tty
+import weakref
 from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Protocol
@@ -100,8 +103,20 @@ def pty_transfer_s(samples: int = 30, budget_s: float = 0.02) -> tuple[float, fl
         os.close(slave)
 
 
+#: The pty servers of this process, by slave path, while they serve (see :func:`serving`).
+_SERVING: weakref.WeakValueDictionary[str, PtyServer] = weakref.WeakValueDictionary()
+
+
+def serving(path: str) -> PtyServer | None:
+    """The server of this process that serves the pty ``path``, or None (not served here)."""
+    return _SERVING.get(path)
+
+
 class PtyServer:
-    """Serve ``bus`` on a new pty; ``start()`` returns the slave path the SDK opens."""
+    """Serve ``bus`` on a new pty; ``start()`` returns the slave path the SDK opens.
+
+    A client in the same process can ask :meth:`owes_reply` whether a reply it waits for is
+    merely late because this thread was not scheduled (see :func:`serving`)."""
 
     def __init__(self, bus: Served, poll_s: float = 0.05,
                  switch_interval_s: float | None = None, spin_s: float = 0.0,
@@ -133,6 +148,10 @@ class PtyServer:
         self._t0 = 0.0
         self.error: BaseException | None = None
         self._old_switch: float | None = None
+        # time.monotonic() from which this server owes the client output: -inf while it has
+        # read an instruction and not yet computed the replies, a reply's due time while it
+        # waits to write it, +inf while idle (nothing read is unanswered)
+        self._owed = math.inf
 
     def client_baud(self) -> int:
         """The baud rate the client configured on the port (termios output speed)."""
@@ -172,16 +191,55 @@ class PtyServer:
             sys.setswitchinterval(self.switch_interval_s)
         self._thread = threading.Thread(target=self._run, name="sim-pty", daemon=True)
         self._thread.start()
+        _SERVING[self.path] = self
         return self.path
+
+    def owes_reply(self) -> bool:
+        """True when an instruction the client wrote is still unread by this server, or a
+        reply is due and not yet written: a client waiting now waits for this thread to be
+        scheduled, not for a servo that chose to stay silent or to answer late.
+
+        For a client in the same process (a test), so that the SDK's fixed per-packet timeout
+        counts only the time the simulated bus had to answer. False once stopped."""
+        thread = self._thread
+        if self._master < 0 or self._stop.is_set() or thread is None or not thread.is_alive():
+            return False
+        if time.monotonic() >= self._owed:
+            return True
+        waiting = array.array("i", [0])
+        try:
+            fcntl.ioctl(self._master, termios.FIONREAD, waiting)
+        except OSError:
+            return False
+        return waiting[0] > 0
 
     def bus_time(self) -> float:
         """Bus time [s] now: monotonic time since serving started, plus the bus's time then."""
         return time.monotonic() - self._t0
 
-    def stop(self) -> None:
-        """Stop and join the serving thread (up to 5 s), hand the bus its own clock back,
-        restore the switch interval and close the pty; safe to call twice."""
+    def unplug(self) -> None:
+        """Pull the adapter: from now on the client's reads fail with EIO (and its writes go
+        nowhere), however long the serving thread takes to be scheduled; serving stops. The
+        pty's descriptors are closed by :meth:`stop`."""
         self._stop.set()
+        if _SERVING.get(self.path) is self:
+            del _SERVING[self.path]
+        if self._master >= 0:
+            # The master's last descriptor going is what hangs the slave up. Replacing it with
+            # /dev/null (one dup2: the number stays valid for the serving thread's select until
+            # it has stopped, so it can never read another file that reused the number) does it
+            # now, without waiting for the serving thread.
+            null = os.open(os.devnull, os.O_RDONLY)
+            try:
+                os.dup2(null, self._master)
+            finally:
+                os.close(null)
+
+    def stop(self) -> None:
+        """Unplug (:meth:`unplug`), then stop and join the serving thread (up to 5 s), hand the
+        bus its own clock back, restore the switch interval and close the pty; safe to call
+        twice."""
+        self.unplug()
         if self._wake_w >= 0:
             os.write(self._wake_w, b"x")
         if self._thread is not None:
@@ -225,14 +283,19 @@ class PtyServer:
                                             0.0 if spinning else self.poll_s)
                 if self._wake_r in ready or self._master not in ready:
                     continue
+                self._owed = -math.inf
                 try:
                     data = os.read(self._master, 4096)
                 except OSError:
+                    self._owed = math.inf
                     time.sleep(0.001)
                     continue
+                if self._stop.is_set():  # unplugged meanwhile (the read was /dev/null's)
+                    break
                 now = self.bus_time() - self.lead_in_s  # when the host wrote it
                 baud = self.client_baud()
                 self._send(self.bus.receive(data, now, baud))
+                self._owed = math.inf
                 last = time.monotonic()
         except BaseException as err:  # pragma: no cover - reported to the owner
             self.error = err
@@ -246,6 +309,7 @@ class PtyServer:
         i = 0
         while i < len(replies):
             due = replies[i].at + self._t0 - self.lead_out_s  # lands when due, after the hop
+            self._owed = due
             if due > time.monotonic():
                 wait_until(due)
             now = time.monotonic()
@@ -263,6 +327,10 @@ class PtyServer:
             except BlockingIOError:  # pragma: no cover - pty buffer full
                 time.sleep(0.0005)
                 continue
+            except OSError:
+                if self._stop.is_set():  # unplugged while replying: the bytes are lost
+                    return
+                raise
             view = view[n:]
 
 

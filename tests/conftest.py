@@ -146,6 +146,43 @@ def pytest_configure(config: pytest.Config) -> None:
     # (KeyboardInterrupt here; children exec'ed from here start with the default action).
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    _timeouts_in_bus_time()
+
+
+#: How much longer than its own timeout the SDK waits for a reply the in-process sim owes [ms].
+PATIENCE_MS = 10_000.0
+
+
+def _timeouts_in_bus_time() -> None:
+    """The SDK's per-packet timeout (a few ms of wall time from the moment it sent) counts only
+    time the simulated bus had to answer, when the sim serves the pty from a thread of this
+    process (``SimBus.serve_pty()``).
+
+    On a loaded host that thread can go unscheduled for longer than the whole timeout, and a
+    reply the servo would have sent in time was then reported as a silent servo (issue 11's
+    loaded runs: servo 15 "did not answer" during connect, a stream stopping before its port
+    went away). Now, when the SDK's timeout has passed while the server still owes a reply
+    (:meth:`sim.transport.PtyServer.owes_reply`: the instruction is unread, or its reply due
+    and unwritten), it waits on, up to :data:`PATIENCE_MS` more. A servo the sim keeps silent,
+    or a reply it dates after the timeout (late-reply faults), still times out exactly as the
+    SDK's would: the sim owes nothing then. Sims in a process of their own and real ports are
+    untouched (no server of this process serves them)."""
+    from dynamixel_sdk import PortHandler
+
+    from sim.transport import serving
+
+    def isPacketTimeout(self: PortHandler) -> bool:  # noqa: N802 - the SDK's name
+        waited = self.getTimeSinceStart()
+        if waited <= self.packet_timeout:
+            return False
+        server = serving(self.port_name)
+        if server is not None and waited < self.packet_timeout + PATIENCE_MS and (
+                server.owes_reply() or (self.ser is not None and self.ser.in_waiting)):
+            return False
+        self.packet_timeout = 0
+        return True
+
+    PortHandler.isPacketTimeout = isPacketTimeout
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -32,6 +32,8 @@ from armik.errors import PortError
 
 #: How long a read keeps polling after the last traffic before it sleeps until data arrives [s].
 SPIN_S = 0.0003
+#: How long past its timeout a reply whose bytes have arrived is still read [ms].
+LATE_READ_MS = 1000.0
 
 
 class ExclusivePort(PortHandler):  # type: ignore[misc]
@@ -119,6 +121,23 @@ class ExclusivePort(PortHandler):  # type: ignore[misc]
                 if self.overheard is not None:
                     self.overheard += self.ser.read(waiting)
         super().clearPort()
+
+    def isPacketTimeout(self) -> bool:  # noqa: N802 - PortHandler's name; the SDK calls it
+        """The SDK's test (has the reply's time run out?), except that it is never out while
+        bytes are waiting to be read (for at most :data:`LATE_READ_MS` more): the SDK asks
+        right after a read found the reply incomplete, and on a busy host this process can be
+        descheduled between the two for longer than the whole timeout, while the rest of the
+        reply arrives in time. Reported as a silent servo, that was a false fault."""
+        waited = self.getTimeSinceStart()
+        if waited <= self.packet_timeout:
+            return False
+        if waited < self.packet_timeout + LATE_READ_MS and self.ser is not None:
+            try:
+                if self.ser.in_waiting:
+                    return False
+            except OSError:  # the device is gone: the next read says so
+                pass
+        return bool(super().isPacketTimeout())
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - PortHandler's name; the SDK calls it
         """Start the reply timeout for a packet of ``packet_length`` bytes: the SDK's own

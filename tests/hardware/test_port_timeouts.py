@@ -1,0 +1,114 @@
+"""The reply timeout on a busy host: a reply that has arrived is read, not reported as a silent
+servo (:meth:`armik.hardware.port.ExclusivePort.isPacketTimeout`), and the in-process sim says
+when a late reply is its own fault (:meth:`sim.transport.PtyServer.owes_reply`)."""
+
+from __future__ import annotations
+
+import errno
+import os
+import time
+
+import pytest
+
+from armik.hardware.port import LATE_READ_MS, ExclusivePort
+from sim.bus import SimBus
+from sim.servo import SimServo
+from sim.transport import PtyServer, serving
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def pty_pair():
+    master, slave = os.openpty()
+    port = ExclusivePort(os.ttyname(slave))
+    port.baudrate = 1_000_000
+    assert port.setupPort(0)
+    yield master, port
+    port.closePort()
+    os.close(slave)
+    os.close(master)
+
+
+def test_bytes_that_arrived_are_no_timeout_until_read(pty_pair):
+    master, port = pty_pair
+    port.setPacketTimeoutMillis(5)
+    time.sleep(0.02)  # the host was away past the timeout ...
+    assert port.getTimeSinceStart() > port.packet_timeout
+    os.write(master, b"\xff\xff\xfd\x00")  # ... while the reply arrived
+    deadline = time.monotonic() + 10
+    while not port.ser.in_waiting and time.monotonic() < deadline:
+        time.sleep(0.001)
+    assert port.isPacketTimeout() is False  # read it first
+    assert port.readPort(16) == b"\xff\xff\xfd\x00"
+    assert port.isPacketTimeout() is True  # nothing more came: out of time now
+    assert port.packet_timeout == 0  # as the SDK's own test leaves it
+
+
+def test_nothing_waiting_is_a_timeout_and_waiting_bytes_are_capped(pty_pair):
+    master, port = pty_pair
+    port.setPacketTimeoutMillis(5)
+    time.sleep(0.02)
+    assert port.isPacketTimeout() is True
+    # bytes that keep waiting are read for at most LATE_READ_MS past the timeout
+    os.write(master, b"\x00")
+    port.setPacketTimeoutMillis(1)
+    port.packet_start_time -= LATE_READ_MS + 10  # [ms] started long ago
+    assert port.isPacketTimeout() is True
+
+
+def _bus() -> SimBus:
+    return SimBus([SimServo(1, "XL430-W250")], baud=1_000_000)
+
+
+def test_the_sim_owes_a_reply_while_an_instruction_is_unread_and_not_when_idle():
+    server = PtyServer(_bus())
+    path = server.start()
+    try:
+        assert serving(path) is server
+        assert server.owes_reply() is False  # idle: a client's wait would be a real timeout
+        # an instruction the server has not answered yet (here it is kept waiting on the bus,
+        # as a descheduled thread would be) is owed
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        try:
+            with server.bus._lock:
+                os.write(fd, bytes.fromhex("fffffd00010300010019 4e".replace(" ", "")))
+                time.sleep(0.01)
+                assert server.owes_reply() is True
+            deadline = time.monotonic() + 10  # served now: the ping's status comes back
+            got = b""
+            while (len(got) < 7 or len(got) < 7 + got[5] + (got[6] << 8)) \
+                    and time.monotonic() < deadline:
+                time.sleep(0.002)
+                try:
+                    got += os.read(fd, 64)
+                except BlockingIOError:
+                    pass
+            assert got[:5] == b"\xff\xff\xfd\x00\x01" and got[7] == 0x55  # a status
+            assert server.owes_reply() is False
+        finally:
+            os.close(fd)
+    finally:
+        server.stop()
+    assert serving(path) is None and server.owes_reply() is False
+
+
+def test_stop_unplugs_at_once_even_while_the_serving_thread_is_busy():
+    bus = _bus()
+    server = PtyServer(bus)
+    port = ExclusivePort(server.start())
+    port.baudrate = 1_000_000
+    assert port.setupPort(0)
+    try:
+        with bus._lock:  # the serving thread is kept from answering
+            assert port.writePort(bytes.fromhex("fffffd00010300011" "94e")) == 10
+            time.sleep(0.01)
+            server.unplug()
+            # the serving thread has not run since, and the port is already gone: the read
+            # fails as on a pulled USB adapter (EIO), instead of timing out like a silent servo
+            with pytest.raises(OSError) as err:
+                port.readPort(16)
+            assert err.value.errno == errno.EIO
+    finally:
+        server.stop()
+        port.closePort()
