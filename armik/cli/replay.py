@@ -345,11 +345,12 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
                         break
                     if stream.state is StreamState.STOPPED:
                         raise BusError(stream.message)
-                    present = stream.present()
-                    if present is not None:
+                    stamped = stream.present_stamped()
+                    # each pose at the time it was read (the stream's clock), once
+                    if stamped is not None and (not times or stamped[0] > times[-1]):
                         q = base.copy()
-                        q[q_index] = present
-                        times.append(clock() - t0)
+                        q[q_index] = stamped[1]
+                        times.append(stamped[0])
                         poses.append(q)
                     next_t += period
                     sleep(max(0.0, next_t - clock()))

@@ -26,6 +26,7 @@ value stays, flagged stale.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -157,6 +158,7 @@ class Stream:
         self._target_seq = 0
         self._target_t = 0.0
         self._present: np.ndarray | None = None  # [tick]
+        self._present_t = math.nan  # self.clock() when _present was read [s]
         self._velocity = np.zeros(len(arm.ids))  # [joint unit/s]
         # Present Velocity raw unit -> joint unit/s: servo rad/s -> tick/s -> joint unit/s
         self._vel_scale = np.array([
@@ -245,6 +247,17 @@ class Stream:
             if self._present is None:
                 return None
             return self.arm.tick_map.to_q(self._present)
+
+    def present_stamped(self) -> tuple[float, np.ndarray] | None:
+        """``(t, q)``: the latest present pose [rad] in file order and the time it was read
+        (``self.clock()``, [s]), or None before the first read. A recording stamps each pose
+        with ``t``, not with when it asked: on a busy host the stream's thread can be a few
+        cycles late, and a pose stamped late gives a step to the next one that no servo made
+        (a speed above the joint's limit in the recorded clip)."""
+        with self._lock:
+            if self._present is None:
+                return None
+            return self._present_t, self.arm.tick_map.to_q(self._present)
 
     def present_velocity(self) -> np.ndarray:
         """Latest Present Velocity of each joint [rad/s] ([m/s] for a prismatic one)."""
@@ -376,6 +389,7 @@ class Stream:
         present = arm.read_positions()
         with self._lock:
             self._present = present.copy()
+            self._present_t = self.clock()
         pipe = self._pipe = self._pipeline(present.copy())
         if resumed:
             self._resume_message(resumed, present)
@@ -522,6 +536,7 @@ class Stream:
             if not result.failures:
                 self._errors.clear()
             self._present = present
+            self._present_t = self.clock()
             self._velocity = velocity
 
     def _read_health(self, result: SyncRead, sid: int, start: int, layout: Layout) -> None:

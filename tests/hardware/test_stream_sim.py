@@ -75,6 +75,18 @@ def test_mirroring_follows(desk):
     assert 0 < st_.latency_ms < 30
 
 
+def test_present_poses_carry_the_time_they_were_read(desk):
+    _bus, arm, stream, _link = desk
+    wait_for(lambda: stream.present_stamped() is not None, 5.0, "a first read")
+    t1, q1 = stream.present_stamped()
+    assert t1 <= stream.clock()
+    assert q1.shape == stream.present().shape == (len(arm.ids),)
+    c = stream.stats().cycles
+    wait_for(lambda: stream.stats().cycles >= c + 2, 10.0, "two more cycles")
+    t2, _ = stream.present_stamped()
+    assert t1 < t2 <= stream.clock()  # a later read, stamped when it was read, not asked for
+
+
 def test_torque_keys_and_follow_mode(desk):
     bus, arm, _stream, link = desk
     link.emergency_stop()
