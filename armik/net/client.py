@@ -69,12 +69,15 @@ class RemoteArm:
 
     def open(self) -> RemoteArm:
         """Connect, read ``info`` (waiting up to ``timeout_s``), follow the state, start the
-        heartbeat. BusError (one line) if no armik server answers."""
+        heartbeat. BusError (one line) if no link to the endpoint is made within ``timeout_s``
+        (nothing there, or the server refused us: TLS, user/password) or no armik server
+        answers on it."""
         config = zs.peer_config(zs.load_config(self.config_path), listen=[],
                                 connect=[self.endpoint])
-        self._session = zs.open_session(config)
+        deadline = self.clock() + self.timeout_s
+        self._session = zs.connect_session(config, self.endpoint, self.timeout_s)
         try:
-            self._read_info()
+            self._read_info(max(deadline, self.clock() + 1.0))
         except BaseException:
             self._session.close()
             raise
@@ -88,9 +91,8 @@ class RemoteArm:
         self._beat.start()
         return self
 
-    def _read_info(self) -> None:
+    def _read_info(self, deadline: float) -> None:
         selector = f"armik/{self.name or '*'}/info"
-        deadline = self.clock() + self.timeout_s
         found: list[dict[str, Any]] = []
         while not found:
             for reply in self._session.get(selector, timeout=1.0):

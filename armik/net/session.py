@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from armik.errors import ConfigError
+from armik.errors import BusError, ConfigError
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 _PROTOCOLS = ("tcp", "tls", "quic", "udp", "ws", "unixsock-stream")
@@ -163,3 +163,27 @@ def open_session(config: Any) -> Any:
         raise ConfigError(f"cannot open the Zenoh session: {_first(err)}",
                           hint="check the endpoint (a port in use? a server not running?)"
                           ) from None
+
+
+def connect_session(config: Any, endpoint: str, timeout_s: float) -> Any:
+    """A client's session on ``config`` (a :func:`peer_config` connecting to ``endpoint``):
+    Zenoh retries the link for up to ``timeout_s`` [s] and then gives up. BusError (one line)
+    if no link was made: nothing listens there, or the server refused this client (TLS it
+    cannot verify, no client certificate for mTLS, wrong user/password): Zenoh does not say
+    which, so the message names them all."""
+    import zenoh
+
+    config.insert_json5("connect/timeout_ms", json.dumps(max(1, round(timeout_s * 1000))))
+    config.insert_json5("connect/exit_on_failure", "true")
+    try:
+        return zenoh.open(config)
+    except Exception as err:
+        text = _first(err)
+        if "Unable to connect" not in text:
+            raise ConfigError(f"cannot open the Zenoh session: {text}",
+                              hint="check the endpoint and the Zenoh configuration") from None
+        raise BusError(
+            f"cannot connect to {endpoint} within {timeout_s:g} s: no 'armik serve' answers "
+            "there, or it refused this client (a TLS certificate not signed by the configured "
+            "root_ca_certificate, no client certificate for mTLS, or a wrong user/password); "
+            "check the endpoint and the client's Zenoh configuration") from None

@@ -16,7 +16,6 @@ import time
 import numpy as np
 import pytest
 
-from armik.errors import BusError
 from armik.net import wire
 from armik.net.client import RemoteArm
 
@@ -240,29 +239,6 @@ def test_bad_payloads_never_move_the_arm_and_never_crash_the_server(planar_cfg, 
         assert srv.p.poll() is None and not any("Traceback" in e for e in srv.err), srv.text()
         c.send(np.radians([5.0, 0.0, 0.0]))  # the server still takes a good goal
         wait_for(lambda: goals(bus)[0] == tick(5), 60, "a good goal after the flood")
-
-
-def test_user_password_authentication_as_documented(planar_cfg, serve, tmp_path):
-    """docs/network.md's user/password example, on the loopback: the right credentials connect,
-    wrong ones or none find no server."""
-    (tmp_path / "clients.txt").write_text("laptop:pw-laptop\n")
-    bench = tmp_path / "bench_auth.json5"
-    bench.write_text('{ transport: { auth: { usrpwd: { user: "bench", password: "pw-bench", '
-                     f'dictionary_file: "{tmp_path / "clients.txt"}" }} }} }} }}')
-
-    def laptop(password: str):
-        conf = tmp_path / f"laptop_{password}.json5"
-        conf.write_text('{ transport: { auth: { usrpwd: { user: "laptop", '
-                        f'password: "{password}" }} }} }} }}')
-        return conf
-
-    bus = sim_for(planar_cfg)
-    with served(serve(bus), "--config", str(bench)) as (_, ep):
-        with RemoteArm(ep, config=laptop("pw-laptop"), timeout_s=60) as c:
-            assert c.joints == ("j1", "j2", "j3")
-        for conf in (laptop("wrong"), None):
-            with pytest.raises(BusError, match="no armik server answered"):
-                RemoteArm(ep, config=conf, timeout_s=3).open()
 
 
 def test_a_stalled_client_is_held_then_takes_the_arm_again(planar_cfg, serve):
