@@ -129,13 +129,15 @@ def test_a_teleop_killed_mid_stream_leaves_the_served_follower_held_then_limp(ca
         assert srv.p.poll() is None, srv.text()
 
 
-def test_a_read_only_served_leader_drives_a_local_follower(catalog, serve):
+def test_a_read_only_served_leader_drives_a_served_follower(catalog, serve):
+    """Both arms served (teleop on a third computer): the leader read-only, never driven."""
     lbus = sim_for(load_hardware(HW / "koch_leader.toml", catalog))
     fbus = sim_for(load_hardware(HW / "koch_follower.toml", catalog))
     lport, fport = serve(lbus), serve(fbus)
-    with served(lport, "--read-only", hardware="koch_leader") as (srv, ep):
-        with running("teleop", "--follower", "koch_follower", "--leader-remote", ep,
-                     "--follower-port", fport, "--no-view", "--retries", "20") as t:
+    with served(lport, "--read-only", hardware="koch_leader") as (lsrv, lep), \
+            served(fport, hardware="koch_follower") as (fsrv, fep):
+        with running("teleop", "--follower", "koch_follower", "--leader-remote", lep,
+                     "--follower-remote", fep, "--no-view") as t:
             wait_for(lambda: all(s.torque_on for s in fbus.servos) or t.p.poll() is not None,
                      60, "the follower's torque to go on")
             lbus.inject(2, MoveByHand(-250))
@@ -144,7 +146,7 @@ def test_a_read_only_served_leader_drives_a_local_follower(catalog, serve):
             assert t.p.poll() is None, t.text()
             t.p.send_signal(signal.SIGINT)
             assert t.wait(60) == 130, t.text()
-        assert not any(s.torque_on for s in fbus.servos)
+        wait_for(lambda: not any(s.torque_on for s in fbus.servos), 30, "torque off")
         assert not any(s.torque_on for s in lbus.servos)
         assert not [e for e in lbus.log_entries() if e.address == GOAL]
-        assert srv.p.poll() is None, srv.text()
+        assert lsrv.p.poll() is None and fsrv.p.poll() is None, lsrv.text() + fsrv.text()
