@@ -51,7 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "and its pose is read at the stream rate; the follower follows through its safety gate "
         "(limits, velocity caps, soft start), with the per-joint mapping of the follower file's "
         "[teleop] table. Without a port (and with an empty one in a file) that bus is simulated "
-        "in a process of its own. Torque goes off on exit and Ctrl-C unless --hold.",
+        "in a process of its own. Torque goes off on exit and Ctrl-C unless --hold. Either arm "
+        "can be served by 'armik serve' on another computer: --follower-remote ENDPOINT (its "
+        "server applies the limits, caps, soft start, hold and watchdog; --follower still "
+        "gives the mapping), --leader-remote ENDPOINT (served --read-only, else refused).",
         example=["armik teleop --follower koch_follower --no-view --seconds 5",
                  "armik teleop --leader koch_leader --follower koch_follower "
                  "--leader-port /dev/ttyACM1 --follower-port /dev/ttyACM0 --record take1.toml",
@@ -275,11 +278,11 @@ class TeleopSession:
         from armik.net.client import RemoteArm, RemoteLink
 
         a = self.args
+        opt = f"--{role}-remote"
         arm = RemoteArm(endpoint, name=getattr(a, f"{role}_remote_name"),
-                        config=getattr(a, f"{role}_remote_config"))
+                        config=getattr(a, f"{role}_remote_config"), option=opt)
         arm.open()
         stack.callback(lambda: arm.close(torque_off=not a.hold))
-        opt = f"--{role}-remote"
         joints = tuple(s.joint for s in cfg.servos)
         if arm.joints != joints:
             raise ConfigError(

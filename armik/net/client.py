@@ -36,11 +36,15 @@ STATE_TIMEOUT_S = 2.0
 
 class RemoteArm:
     """``endpoint``: the server's locator (``tcp/HOST:PORT``); ``name``: the served arm (None:
-    the only one there); ``config``: a Zenoh JSON5 file (TLS, user/password)."""
+    the only one there); ``config``: a Zenoh JSON5 file (TLS, user/password); ``option``: the
+    command-line option that gave the endpoint (``--remote``, ``--follower-remote``...), named
+    in errors."""
 
     def __init__(self, endpoint: str, *, name: str | None = None, config: Path | None = None,
-                 timeout_s: float = 10.0, clock: Callable[[], float] = time.monotonic) -> None:
-        zs.parse_endpoint(endpoint, "--remote")
+                 timeout_s: float = 10.0, clock: Callable[[], float] = time.monotonic,
+                 option: str = "--remote") -> None:
+        zs.parse_endpoint(endpoint, option)
+        self.option = option  # the command-line option naming the endpoint (for messages)
         self.endpoint = endpoint
         self.name = name
         self.config_path = config
@@ -116,8 +120,8 @@ class RemoteArm:
         names = sorted({str(i["name"]) for i in found})
         if len(names) > 1:
             raise ConfigError(f"{len(names)} arms are served at {self.endpoint}: "
-                              f"{', '.join(names)}", field="--remote-name",
-                              hint="pick one with --remote-name")
+                              f"{', '.join(names)}", field=f"{self.option}-name",
+                              hint=f"pick one with {self.option}-name")
         self.info = found[0]
         self.name = names[0]
         self.prefix = f"armik/{self.name}"

@@ -150,3 +150,16 @@ def test_a_read_only_served_leader_drives_a_served_follower(catalog, serve):
         assert not any(s.torque_on for s in lbus.servos)
         assert not [e for e in lbus.log_entries() if e.address == GOAL]
         assert lsrv.p.poll() is None and fsrv.p.poll() is None, lsrv.text() + fsrv.text()
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (("--follower-remote", "tcp/127.0.0.1:7447", "--follower-port", "/dev/ttyACM0"),
+     "--follower-port: the follower's port is its server's when --follower-remote is given"),
+    (("--leader-remote-config", "laptop.json5"), "--leader-remote-config: needs --leader-remote"),
+    (("--leader-remote", "tcp/127.0.0.1"), "--leader-remote: bad endpoint 'tcp/127.0.0.1'"),
+])
+def test_remote_options_are_checked_before_anything_opens(extra, message):
+    r = Proc("teleop", "--follower", "koch_follower", "--no-view", *extra)
+    assert r.wait(60) == 2, r.text()
+    assert len(r.err) == 1 and r.err[0].startswith("armik: error: " + message), r.text()
+    assert r.out == []  # no sim started, nothing connected
