@@ -36,11 +36,15 @@ STATE_TIMEOUT_S = 2.0
 
 class RemoteArm:
     """``endpoint``: the server's locator (``tcp/HOST:PORT``); ``name``: the served arm (None:
-    the only one there); ``config``: a Zenoh JSON5 file (TLS, user/password)."""
+    the only one there); ``config``: a Zenoh JSON5 file (TLS, user/password); ``option``: the
+    command-line option that gave the endpoint (``--remote``, ``--follower-remote``...), named
+    in errors."""
 
     def __init__(self, endpoint: str, *, name: str | None = None, config: Path | None = None,
-                 timeout_s: float = 10.0, clock: Callable[[], float] = time.monotonic) -> None:
-        zs.parse_endpoint(endpoint, "--remote")
+                 timeout_s: float = 10.0, clock: Callable[[], float] = time.monotonic,
+                 option: str = "--remote") -> None:
+        zs.parse_endpoint(endpoint, option)
+        self.option = option  # the command-line option naming the endpoint (for messages)
         self.endpoint = endpoint
         self.name = name
         self.config_path = config
@@ -69,12 +73,15 @@ class RemoteArm:
 
     def open(self) -> RemoteArm:
         """Connect, read ``info`` (waiting up to ``timeout_s``), follow the state, start the
-        heartbeat. BusError (one line) if no armik server answers."""
+        heartbeat. BusError (one line) if no link to the endpoint is made within ``timeout_s``
+        (nothing there, or the server refused us: TLS, user/password) or no armik server
+        answers on it."""
         config = zs.peer_config(zs.load_config(self.config_path), listen=[],
                                 connect=[self.endpoint])
-        self._session = zs.open_session(config)
+        deadline = self.clock() + self.timeout_s
+        self._session = zs.connect_session(config, self.endpoint, self.timeout_s)
         try:
-            self._read_info()
+            self._read_info(max(deadline, self.clock() + 1.0))
         except BaseException:
             self._session.close()
             raise
@@ -88,9 +95,8 @@ class RemoteArm:
         self._beat.start()
         return self
 
-    def _read_info(self) -> None:
+    def _read_info(self, deadline: float) -> None:
         selector = f"armik/{self.name or '*'}/info"
-        deadline = self.clock() + self.timeout_s
         found: list[dict[str, Any]] = []
         while not found:
             for reply in self._session.get(selector, timeout=1.0):
@@ -114,8 +120,8 @@ class RemoteArm:
         names = sorted({str(i["name"]) for i in found})
         if len(names) > 1:
             raise ConfigError(f"{len(names)} arms are served at {self.endpoint}: "
-                              f"{', '.join(names)}", field="--remote-name",
-                              hint="pick one with --remote-name")
+                              f"{', '.join(names)}", field=f"{self.option}-name",
+                              hint=f"pick one with {self.option}-name")
         self.info = found[0]
         self.name = names[0]
         self.prefix = f"armik/{self.name}"
