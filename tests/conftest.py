@@ -147,6 +147,21 @@ def pytest_configure(config: pytest.Config) -> None:
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     _timeouts_in_bus_time()
+    _hypothesis_without_clocks()
+
+
+def _hypothesis_without_clocks() -> None:
+    """Hypothesis times every example (a 200 ms deadline, and a health check on slow data
+    generation): on a loaded host a first example that imports a library, or any example
+    while the test was not scheduled, failed the test as "flaky" though nothing in it was
+    wrong (test_ros_format under two CPU hogs: 308 ms). What these tests check is values;
+    speed lives in benchmarks/. So no deadline and no too-slow check, for every test (an
+    explicit ``@settings`` still sets its own example count)."""
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile("armik", deadline=None,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.load_profile("armik")
 
 
 #: How much longer than its own timeout the SDK waits for a reply the in-process sim owes [ms].
