@@ -317,14 +317,20 @@ class TeleopSession:
                            f"{str(out.get('message', ''))[:200]}")
         follower.arm.wait_torque(True, timeout_s=30.0)
 
-    def _sample(self, t: float, flink: Any, force: bool = False) -> None:
-        if self.args.record is None or (
-                not force and self.times and t - self.times[-1] < self._every):
+    def _sample(self, flink: Any, force: bool = False) -> None:
+        """Keep the follower's latest measured pose, stamped when it was read (not now: on a
+        busy host a pose read cycles ago, stamped now, is a step no servo made), about one a
+        stream cycle (every one with ``force``), each measurement once."""
+        if self.args.record is None:
             return
-        q = flink.read()
-        if q is not None:
-            self.times.append(t)
-            self.poses.append(q)
+        stamped = flink.read_stamped()
+        if stamped is None:
+            return
+        t, q = stamped
+        if self.times and (t <= self.times[-1] or (not force and t - self.times[-1] < self._every)):
+            return
+        self.times.append(t)
+        self.poses.append(q)
 
     def _headless(self, teleop: Any, leader: Any, follower: Any) -> None:
         from armik.hardware.teleop import STEPS_PER_CYCLE
@@ -341,7 +347,7 @@ class TeleopSession:
                 follower.check()
                 now = time.monotonic()
                 teleop.step(now - t0)
-                self._sample(now - t0, follower.link)
+                self._sample(follower.link)
                 if now - last_print > 1.0:
                     last_print = now
                     self._print_status(leader, follower)
@@ -350,10 +356,10 @@ class TeleopSession:
         except KeyboardInterrupt:
             if a.record is None:
                 raise
-            self._last_sample(t0, follower)
+            self._last_sample(follower)
         self._print_status(leader, follower)
 
-    def _last_sample(self, t0: float, follower: Any) -> None:
+    def _last_sample(self, follower: Any) -> None:
         """The recording ends where the follower stands when the user stops: one more pose,
         measured by a stream cycle that began after the stop (waits at most 0.5 s; a served
         follower's cycles are its states)."""
@@ -361,7 +367,7 @@ class TeleopSession:
         deadline = time.monotonic() + 0.5
         while follower.cycles() < start + 2 and time.monotonic() < deadline:
             time.sleep(follower.period / 2)
-        self._sample(time.monotonic() - t0, follower.link, force=True)
+        self._sample(follower.link, force=True)
 
     @staticmethod
     def _print_status(leader: Any, follower: Any) -> None:
@@ -387,7 +393,7 @@ class TeleopSession:
             while not stop.is_set():
                 t = time.monotonic() - t0
                 teleop.step(t)
-                self._sample(t, flink)
+                self._sample(flink)
                 next_t += follower.period / STEPS_PER_CYCLE
                 stop.wait(max(0.0, next_t - time.monotonic()))
 
@@ -418,7 +424,7 @@ class TeleopSession:
             if self.args.record is None or not closed:
                 raise  # nothing to save, or a second signal: stop at once
         if self.args.record is not None:
-            self._last_sample(t0, follower)
+            self._last_sample(follower)
 
 
 def _save(args: argparse.Namespace, model: Any, recorded: tuple[list[float], list[np.ndarray]]

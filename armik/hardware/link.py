@@ -45,12 +45,18 @@ class HardwareLink:
     def read(self) -> np.ndarray | None:
         """The model's pose with the servos' joints at their latest present positions and the
         other entries at the last pose sent (zeros before one); None before the first read."""
-        present = self.stream.present()
-        if present is None:
+        stamped = self.read_stamped()
+        return None if stamped is None else stamped[1]
+
+    def read_stamped(self) -> tuple[float, np.ndarray] | None:
+        """``(t, q)``: :meth:`read`'s pose and when the stream read the servos (its clock, [s]);
+        what a recording stamps a pose with (see :meth:`Stream.present_stamped`)."""
+        stamped = self.stream.present_stamped()
+        if stamped is None:
             return None
         base = self._last_q.copy() if self._last_q is not None else np.zeros(self.dof)
-        base[self.q_index] = present
-        return base
+        base[self.q_index] = stamped[1]
+        return stamped[0], base
 
     def set_torque(self, on: bool) -> None:
         """Torque on (refused while a servo is missing: :func:`torque_refusal` says why) or

@@ -191,6 +191,14 @@ class RemoteArm:
             return None
         return st.q.copy()
 
+    def present_stamped(self) -> tuple[float, np.ndarray] | None:
+        """``(t, q)``: the present pose [rad] in servo order and when the server read it
+        (server wall time [s]), or None before the first read."""
+        st = self.state()
+        if st is None or st.q.size != len(self.joints):
+            return None
+        return st.t_ns * 1e-9, st.q.copy()
+
     def read(self) -> np.ndarray | None:
         """:class:`armik.control.io.JointSource` in servo order (the same as :meth:`present`):
         with :meth:`send` a served arm is a JointSink/JointSource pair, e.g. a teleop
@@ -342,12 +350,17 @@ class RemoteLink:
 
     def read(self) -> np.ndarray | None:
         """The model's pose with the served joints at their present positions."""
-        present = self.arm.present()
-        if present is None:
+        stamped = self.read_stamped()
+        return None if stamped is None else stamped[1]
+
+    def read_stamped(self) -> tuple[float, np.ndarray] | None:
+        """``(t, q)``: :meth:`read`'s pose and when the server read the servos [s]."""
+        stamped = self.arm.present_stamped()
+        if stamped is None:
             return None
         base = self._last_q.copy() if self._last_q is not None else np.zeros(self.dof)
-        base[self.q_index] = present
-        return base
+        base[self.q_index] = stamped[1]
+        return stamped[0], base
 
     def failure(self) -> str:
         """Why the link is down ("" while the server's state keeps arriving)."""

@@ -425,7 +425,10 @@ class Server:
         """The state to publish now."""
         s = self.stream
         stats = s.stats()
-        present = s.present()
+        stamped = s.present_stamped()
+        present = None if stamped is None else stamped[1]
+        # stamped when the servos were read (what /joint_states' header means), not published
+        read_ago = 0.0 if stamped is None else max(0.0, s.clock() - stamped[0])
         st = s.state
         flags = 0
         if st is StreamState.RUNNING:
@@ -440,7 +443,8 @@ class Server:
             self._seq += 1
             seq, holder = self._seq, self.lease.holder
             traj_id, traj_state = self._traj_id, self._traj_state
-        return State(seq=seq, t_ns=int(self.wall() * 1e9), flags=flags, stream=st.value,
+        return State(seq=seq, t_ns=int((self.wall() - read_ago) * 1e9), flags=flags,
+                     stream=st.value,
                      traj_id=traj_id, traj_state=traj_state, holder=holder,
                      rate_hz=float(stats.rate_hz), latency_ms=float(stats.latency_ms),
                      q=np.zeros(0) if present is None else present, message=s.message)
