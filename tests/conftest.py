@@ -67,6 +67,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         return rank.get(item.nodeid.split("::", 1)[0], len(rank))
 
     items.sort(key=key)  # stable: within a file, and among the rest, the order stays
+    _scale_examples(items)
     for item in items:
         if item.nodeid.startswith(SERIAL):
             item.add_marker(pytest.mark.serial)
@@ -148,6 +149,47 @@ def pytest_configure(config: pytest.Config) -> None:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     _timeouts_in_bus_time()
     _hypothesis_without_clocks()
+
+
+#: The share of each property test's ``max_examples`` the suite runs (environment variable
+#: ``ARMIK_EXAMPLES``, a factor in (0, 1]; 1 runs every example a test asks for). The suite's
+#: default keeps a third: the properties run on every test run and on every CI run, at about a
+#: third of the CPU the full counts took (they were a quarter of the suite's time); run with
+#: ``ARMIK_EXAMPLES=1`` after a change to armik/core or sim's codecs, or before a release.
+EXAMPLES_ENV = "ARMIK_EXAMPLES"
+DEFAULT_EXAMPLES = 1 / 3
+MIN_EXAMPLES = 10
+
+
+def examples_factor() -> float:
+    raw = os.environ.get(EXAMPLES_ENV, "")
+    try:
+        factor = float(raw) if raw else DEFAULT_EXAMPLES
+    except ValueError:
+        raise pytest.UsageError(f"{EXAMPLES_ENV}={raw!r}: give a factor in (0, 1]") from None
+    if not 0 < factor <= 1:
+        raise pytest.UsageError(f"{EXAMPLES_ENV}={raw!r}: give a factor in (0, 1]")
+    return factor
+
+
+def _scale_examples(items: list[pytest.Item]) -> None:
+    """Each hypothesis test runs ``examples_factor()`` of its ``max_examples`` (at least
+    :data:`MIN_EXAMPLES`, never more than it asked for)."""
+    factor = examples_factor()
+    if factor == 1:
+        return
+    from hypothesis import settings
+
+    seen: set[int] = set()
+    for item in items:
+        fn = getattr(item, "obj", None)
+        inner = getattr(fn, "_hypothesis_internal_use_settings", None)
+        if inner is None or id(fn) in seen:
+            continue
+        seen.add(id(fn))
+        n = inner.max_examples
+        fn._hypothesis_internal_use_settings = settings(
+            inner, max_examples=min(n, max(MIN_EXAMPLES, round(n * factor))))
 
 
 def _hypothesis_without_clocks() -> None:
