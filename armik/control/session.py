@@ -19,7 +19,10 @@ clock) iterates damped least-squares steps until the pose has converged or the f
 budget (:attr:`PosingSession.budget_s`) is spent, so the pose a drag produces does not depend on
 the frame rate. On a model with stiff joints, after a change each step first pulls q toward the
 pose the drag began at (stiff joints most) until that pull and the tasks balance; the targets
-alone then converge exactly.
+alone then converge exactly. A step aims each pin at most :attr:`PosingSession.reach` (2 % of
+the model's size) toward its target, so a target that jumped far in one frame (a slow host
+batching pointer moves) is followed along the straight line, as a fast host's small per-frame
+moves are, and settles at the same pose.
 """
 
 from __future__ import annotations
@@ -54,6 +57,10 @@ POSTURE_WEIGHT = 0.2  # per step, times stiffness / max stiffness: the pull towa
 #                       start pose while the user moves something (models with stiff joints)
 RELAX_TOL = 1e-4  # [rad] / [m]: the pull and the tasks have balanced when a step moves less
 RELAX_STEPS = 60  # steps with the pull after a change at most
+REACH_FRACTION = 0.02  # of the model's size (the rest pose's link span): the farthest one step
+#                        aims a pin's point; a target farther away is approached along the
+#                        straight line to it (the way a fast host's small per-frame moves go)
+MIN_SPAN = 0.05  # [m]: the size of a model whose link origins all sit closer together
 
 OrientTask = armik.Orient | armik.Aim
 
@@ -182,6 +189,10 @@ class PosingSession:
         self._relaxing = False  # steps carry the posture pull (the user moved something)
         self._relax_left = 0
         self._reference: np.ndarray | None = None  # the pull's reference without a drag
+        self._far = True  # a pin may be farther than one step's reach from its target
+        at_rest = np.array([T[:3, 3] for T in self.model.forward(self.q).values()])
+        span = float(np.linalg.norm(np.ptp(at_rest, axis=0))) if len(at_rest) else 0.0
+        self.reach = REACH_FRACTION * max(span, MIN_SPAN)  # [m] one step aims at most this far
         self.selected_pin: int | None = None
         self.selected_link: str | None = None
         self.selected: int = 0  # position in self.entries
@@ -636,6 +647,32 @@ class PosingSession:
             parts.append(o.link.encode() + np.asarray(v, np.float64).tobytes())
         return b"|".join(parts)
 
+    def _reach_tasks(self, q: np.ndarray) -> tuple[list[Any], bool]:
+        """The tasks one step from ``q`` aims at: each pin farther than :attr:`reach` from its
+        target aims at the point that far along the straight line to it instead. True when
+        some pin was that far.
+
+        Why: a target that jumps a long way in one frame (a slow host batches many pointer
+        moves into one frame; the humanoid's hand 36 cm in one go) would otherwise get a few
+        long linearised steps from a far error. They drag pinned feet tens of mm away and throw
+        the arm to its limits (the elbow straight at its 0 limit, the shoulder at its stop,
+        where the limit's active set keeps it); the figure then reaches by tilting its floating
+        pelvis, which no posture pull holds, and converges leaning 36 deg -- a pose a fast host,
+        whose frames each move the target a little, never goes near."""
+        poses = self.model.forward(q)
+        out: list[Any] = []
+        far = False
+        for p in self.pins:
+            T = poses[p.link]
+            at = T[:3, :3] @ np.asarray(p.point, np.float64) + T[:3, 3]
+            e = np.asarray(p.target, np.float64) - at
+            n = float(np.linalg.norm(e))
+            if n > self.reach:
+                p = armik.Pin(p.link, p.point, at + e * (self.reach / n), p.weight)
+                far = True
+            out.append(p)
+        return [*out, *self.orients], far
+
     def _tasks_met(self, q: np.ndarray) -> bool:
         """Whether every task is within TASK_TOL of its target at ``q``."""
         saved, self.q = self.q, q
@@ -676,6 +713,7 @@ class PosingSession:
             self._relax_left = RELAX_STEPS
             if self._reference is None:
                 self._reference = q.copy()
+            self._far = True
         dragged = self.drag is not None and self.drag.q_start is not None
         ref = self.drag.q_start if dragged else self._reference  # type: ignore[union-attr]
         ref = q if ref is None else ref
@@ -690,7 +728,10 @@ class PosingSession:
                 d = ref - q
                 d[wraps] = np.mod(d[wraps] + math.pi, 2.0 * math.pi) - math.pi
                 q_in = q + pull * d
-            qn = np.asarray(armik.ik_step(self.model, tasks, q_in, damping=self.damping))
+            step_tasks = tasks
+            if self._far:
+                step_tasks, self._far = self._reach_tasks(q_in)
+            qn = np.asarray(armik.ik_step(self.model, step_tasks, q_in, damping=self.damping))
             n += 1
             moved = float(np.max(np.abs(qn - q))) if len(qn) else 0.0
             q = qn

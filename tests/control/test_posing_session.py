@@ -200,3 +200,77 @@ def test_orientation_tasks_follow_pin_removal_and_clear(desk_arm):
     assert s.undo() and len(s.orients) == 1
     assert s.clear_pins() and s.pins == [] and s.orients == []
     assert s.mode is Mode.IK
+
+
+def _humanoid_drag_frames(s, steps_per_frame: int, moves_per_frame: int, hold_frames: int):
+    """The Xvfb end-to-end drag (tests/viewer/test_viewer_xvfb.py), frame by frame without X:
+    both feet pinned, a direct drag on the palm in the view plane of the viewer's default
+    humanoid camera (yaw -50 deg, pitch 20 deg; 9.25 mm per pixel at the hand), the cursor up
+    60 px, right 30, left 60, right 45, ``moves_per_frame`` pointer moves handled per frame
+    (a slow host batches them), a frame's IK ``steps_per_frame`` steps of the budget (a fake
+    clock), then ``hold_frames`` frames with the cursor at rest. Returns the chest's tilt
+    from upright [deg] after each frame."""
+    rest = s.model.forward(s.model.rest_pose())
+    yaw, pitch = math.radians(-50.0), math.radians(20.0)
+    forward = -np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw),
+                         math.sin(pitch)])
+    right = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+    up = np.cross(right, forward)
+    for foot in ("foot_l", "foot_r"):
+        _pick(s, foot)
+        s.add_pin()
+    palm = (0.016, -0.0167, -0.0466)  # where a press on the hand's centre meets its surface
+    pressed = s.point_world("hand_r", palm)
+    s.begin_direct_drag("hand_r", palm, forward)
+    clock = FakeClock(s.budget_s / steps_per_frame * 1.0001)
+    path = [(0, -6)] * 10 + [(5, 0)] * 6 + [(-5, 0)] * 12 + [(5, 0)] * 9
+    px = np.zeros(2)
+    tilts = []
+
+    def frame():
+        s.step(clock)
+        tilts.append(_turn_deg(rest["chest"][:3, :3], s.link_rotation("chest")))
+
+    for k in range(0, len(path), moves_per_frame):
+        for dx, dy in path[k:k + moves_per_frame]:
+            px += (dx, dy)
+            cursor = pressed + 9.25e-3 * (px[0] * right - px[1] * up)
+            s.drag_ray(cursor - forward, forward)
+        frame()
+    for _ in range(hold_frames):
+        frame()
+    return tilts
+
+
+@pytest.mark.parametrize("steps_per_frame", [4, 8])
+def test_a_slow_host_drag_keeps_the_chest_up_before_and_after_the_release(humanoid,
+                                                                           steps_per_frame):
+    """A loaded host handles a dozen pointer moves a frame and runs a few IK steps: the hand's
+    target jumps up to 0.33 m between frames. The pose the IK settles at (before or after the
+    Shift release keeps the hand's pin) leans no further than the drag did and stays upright,
+    as on a fast host. It used to settle leaning 36 deg: a few long steps from a far target
+    threw the arm to its limits, and the pelvis tilted to reach."""
+    s = _posed(humanoid)
+    tilts = _humanoid_drag_frames(s, steps_per_frame, moves_per_frame=12, hold_frames=3)
+    rest = humanoid.forward(humanoid.rest_pose())
+    during = max(tilts)
+    s.end_drag(keep=True)
+    clock = FakeClock(s.budget_s / steps_per_frame * 1.0001)
+    after = []
+    for _ in range(200):  # the cursor rests; frames until the IK has converged
+        s.step(clock)
+        after.append(_turn_deg(rest["chest"][:3, :3], s.link_rotation("chest")))
+        if s.converged:
+            break
+    assert s.converged
+    assert [p.link for p in s.pins] == ["foot_l", "foot_r", "hand_r"]
+    assert s.residual() < 1e-6  # feet where they were, hand on the cursor's point
+    for foot in ("foot_l", "foot_r"):
+        assert np.linalg.norm(s.point_world(foot, (0, 0, 0)) - rest[foot][:3, 3]) < 1e-6
+    assert max(after) <= max(during, 1.0), (during, max(after))
+    assert after[-1] < 5.0, after[-1]
+    # the same drag on a fast host (the IK converging every frame) settles at the same pose
+    fast = _posed(humanoid)
+    _humanoid_drag_frames(fast, 400, moves_per_frame=1, hold_frames=3)
+    assert fast.converged
+    assert _turn_deg(fast.link_rotation("chest"), s.link_rotation("chest")) < 1.0
