@@ -130,6 +130,8 @@ class ViewerApp:
         self._framed: tuple[Any, tuple[Camera, np.ndarray]] | None = None  # (model, framing)
         self.ctx = ViewerContext(session=self.session, camera=Camera(), link=link)
         self.frames_drawn = 0  # frames drawn (``frames`` counts every frame, drawn or idle)
+        self.report_path: Path | None = None  # --report: also written each time IK settles
+        self._reported: tuple[Any, ...] | None = None  # the settled state written last
         self.drawn = False  # the last frame() drew (False: nothing had changed)
         self._drawn_state: tuple[Any, ...] | None = None  # what the last frame drawn showed
         self._drawn_q: np.ndarray | None = None
@@ -382,6 +384,7 @@ class ViewerApp:
         self.frames += 1
         self.drawn = self._needs_draw(bool(events))
         if not self.drawn:
+            self._report_settled()
             return self.running and not self.ctx.quit_requested
 
         t = self.clock()
@@ -432,6 +435,7 @@ class ViewerApp:
                 self.fps = 0.9 * self.fps + 0.1 / dt
         self._last_drawn_frame = self.frames
         self.frames_drawn += 1
+        self._report_settled()
         return self.running and not self.ctx.quit_requested
 
     def _keep_above_floor(self) -> None:
@@ -670,6 +674,8 @@ class ViewerApp:
             "window": [int(size[0]), int(size[1])],
             "links_px": links_px,
             "ik_budget_s": s.budget_s,
+            "ik": {"converged": bool(s.converged), "steps": int(s.last_steps)},
+            "dragging": s.drag is not None,
             "frames": self.frames,
             "fps": self.fps,
             "size": list(self.size),
@@ -683,6 +689,20 @@ class ViewerApp:
         from armik.model.files import write_atomic
 
         write_atomic(path, json.dumps(self.state_report(), indent=1))
+
+    def _report_settled(self) -> None:
+        """With :attr:`report_path`: write the report whenever the pose has settled in a state
+        not written yet (IK converged, or nothing to solve, after a change of the pose, the
+        pins or a drag's start or end), so a script can wait for the IK by reading the file
+        instead of by waiting some time."""
+        if self.report_path is None or not self.session.converged:
+            return
+        s = self.session
+        state = (s.model.name, s.mode, s.q.tobytes(), repr(s.pins), repr(s.orients),
+                 s.drag is not None)
+        if state != self._reported:
+            self._reported = state
+            self.write_report(self.report_path)
 
     def run(self, max_frames: int | None = None, max_fps: float | None = None) -> int:
         """Loop until quit (or ``max_frames``). ``max_fps``: sleep out the rest of each frame
@@ -730,6 +750,7 @@ def run_viewer(
         screenshot_dir=screenshot_dir,
         initial_model=initial_model,
     )
+    app.report_path = None if report is None else Path(report)
     with app:
         status = app.run(max_frames, max_fps)
         if report is not None:

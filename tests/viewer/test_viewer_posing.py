@@ -262,3 +262,35 @@ def test_report_has_the_documented_fields(app, tmp_path):
         cx, cy = px(app, p)
         assert math.hypot(cx - x, cy - y) < 1e-6
     assert set(rep["links_px"]) == set(s.model.link_names)
+
+
+def test_the_report_is_rewritten_each_time_the_ik_settles(app, tmp_path):
+    """With a report path the window writes the report whenever the pose settles in a new
+    state (a script waits for the IK by reading it), and not again while nothing changes."""
+    s = app.session
+    path = tmp_path / "settled.json"
+    app.report_path = path
+    key(pygame.K_SPACE)
+    frames(app)
+    s.set_pick("foot_r", (0.0, 0.0, 0.0), s.point_world("foot_r", (0.0, 0.0, 0.0)))
+    s.add_pin()
+    frames(app, 2)
+    rep = json.loads(path.read_text())
+    assert rep["ik"]["converged"] and not rep["dragging"] and len(rep["pins"]) == 1
+    inode = path.stat().st_ino
+    frames(app, 3)  # nothing changed: not written again
+    assert path.stat().st_ino == inode
+    start = px(app, s.point_world("hand_r", hand_centre(s)))
+    drag(app, start, (start[0] + 40, start[1] - 50))
+    for _ in range(200):
+        if s.converged:
+            break
+        frames(app)
+    frames(app)
+    rep = json.loads(path.read_text())
+    assert rep["ik"]["converged"] and rep["dragging"] and len(rep["pins"]) == 2
+    assert rep["q"] == [float(v) for v in s.q] and rep["pins"][1]["error"] < 1e-6
+    mouse("up", (start[0] + 40, start[1] - 50), mod=pygame.KMOD_SHIFT)
+    frames(app, 2)
+    after = json.loads(path.read_text())
+    assert not after["dragging"] and len(after["pins"]) == 2 and after["q"] == rep["q"]

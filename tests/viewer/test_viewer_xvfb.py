@@ -222,13 +222,44 @@ def _centre(model, q, link):
     return (model.forward(q)[link] @ geometry_transform(spec.geometry[0]))[:3, 3]
 
 
+def _figures(model, rep, pressed_px):
+    """(worst foot drift [m], hand's distance to the cursor's view-plane point [m], the hand's
+    travel [m], chest tilt from upright [deg]) in the report ``rep``; ``pressed_px`` is the
+    window pixel where the cursor rests."""
+    rest = model.rest_pose()
+    q = np.array(rep["q"])
+    got, at_rest = model.forward(q), model.forward(rest)
+    feet = 0.0
+    for pin in rep["pins"][:2]:
+        T0, T1 = at_rest[pin["link"]], got[pin["link"]]
+        p = np.array(pin["point"])
+        feet = max(feet, float(np.linalg.norm((T1[:3, :3] @ p + T1[:3, 3])
+                                              - (T0[:3, :3] @ p + T0[:3, 3]))))
+    # the cursor's view-plane point: its ray meets the plane through the pressed point that
+    # faces the camera
+    p_link = np.array(rep["pins"][2]["point"])
+    pressed = at_rest["hand_r"][:3, :3] @ p_link + at_rest["hand_r"][:3, 3]
+    forward = -np.array(rep["camera"]["view"])[2, :3]
+    o, d = _ray(rep, pressed_px[0] + 0.5, pressed_px[1] + 0.5)
+    cursor = o + ((pressed - o) @ forward) / (d @ forward) * d
+    hand_now = got["hand_r"][:3, :3] @ p_link + got["hand_r"][:3, 3]
+    R = got["chest"][:3, :3] @ at_rest["chest"][:3, :3].T
+    tilt = math.degrees(math.acos(min(1.0, (np.trace(R) - 1.0) / 2.0)))
+    return (feet, float(np.linalg.norm(hand_now - cursor)),
+            float(np.linalg.norm(hand_now - pressed)), tilt)
+
+
 @pytest.mark.xvfb
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(400)
 def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
     """Issue 13's end-to-end target: pin both feet, direct-drag the right hand up and from side
     to side (Shift at the release keeps its pin): the feet stay within 1 mm, the hand ends
-    within 5 mm of the cursor's view-plane point, the chest within 15 deg of upright. The
-    pixels come from a first run's --report (the default camera is deterministic)."""
+    within 5 mm of the cursor's view-plane point, the chest within 15 deg of upright -- with
+    the button held and again after the release. The pixels come from a first run's --report
+    (the default camera is deterministic). The test waits for the IK by mechanism, not time:
+    with --report the viewer rewrites the report each time the IK settles (``ik.converged``),
+    and the test reads it until it shows the state asked for (on a loaded host the frames'
+    IK budgets take longer to bring the feet back than any fixed number of frames)."""
     env = xserver
     model = armik.load_model("humanoid")
     rest = model.rest_pose()
@@ -260,6 +291,28 @@ def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
                 assert time.monotonic() < deadline, "no screenshot in 60 s"
                 time.sleep(0.05)
 
+    def settled(dragging, cursor_px, timeout=120.0):
+        """The report once the viewer has written it settled (IK converged) with three pins,
+        the drag in progress or not as asked, and the hand's target on the cursor's point."""
+        deadline = time.monotonic() + timeout
+        rep = None
+        while time.monotonic() < deadline:
+            if view.poll() is not None:
+                pytest.fail(f"the viewer exited: {view.stderr.read()}")
+            try:
+                rep = json.loads(report.read_text())
+            except (FileNotFoundError, json.JSONDecodeError):
+                rep = None
+            if (rep is not None and rep["ik"]["converged"] and rep["dragging"] is dragging
+                    and len(rep["pins"]) == 3):
+                target = np.array(rep["pins"][2]["target"])
+                if math.dist(_px(rep, target), (cursor_px[0] + 0.5, cursor_px[1] + 0.5)) < 0.5:
+                    return rep
+            time.sleep(0.1)
+        pytest.fail(f"the IK did not settle in {timeout} s (dragging={dragging}); last "
+                    f"report: {None if rep is None else (rep['ik'], rep['dragging'])}")
+
+    figures = {}
     try:
         wid = _window_id(env, "armik \u2014 humanoid")
         assert wid is not None, view.stderr.read() if view.poll() is not None else "no window"
@@ -282,13 +335,16 @@ def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
         for dx, dy in path:  # up 60 px, then right, left and back to 15 px right of centre
             xdo(env, "mousemove_relative", "--", str(dx), str(dy))
             time.sleep(0.02)
-        sync(3)  # the cursor rests: a few frames of IK with the button held
+        rest_px = (hx + 15, hy - 60)
+        held = settled(True, rest_px)  # the cursor rests with the button held
+        figures["held"] = _figures(model, held, rest_px)
         xdo(env, "keydown", "shift")
         sync()
         xdo(env, "mouseup", "1")
         sync()
         xdo(env, "keyup", "shift")
-        sync()
+        released = settled(False, rest_px)
+        figures["released"] = _figures(model, released, rest_px)
         xdo(env, "key", "q")
         view.wait(timeout=30)
     finally:
@@ -299,26 +355,14 @@ def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
     rep = json.loads(report.read_text())
     assert rep["camera"]["view"] == r1["camera"]["view"]  # nothing moved the camera
     assert [p["link"] for p in rep["pins"]] == ["foot_l", "foot_r", "hand_r"]
-    q = np.array(rep["q"])
-    got, at_rest = model.forward(q), model.forward(rest)
-    for pin in rep["pins"][:2]:  # the feet did not move
-        T0, T1 = at_rest[pin["link"]], got[pin["link"]]
-        p = np.array(pin["point"])
-        assert np.linalg.norm((T1[:3, :3] @ p + T1[:3, 3]) - (T0[:3, :3] @ p + T0[:3, 3])) < 1e-3
-    # the cursor's view-plane point: its ray meets the plane through the pressed point that
-    # faces the camera
-    hand = rep["pins"][2]
-    p_link = np.array(hand["point"])
-    pressed = at_rest["hand_r"][:3, :3] @ p_link + at_rest["hand_r"][:3, 3]
-    V = np.array(rep["camera"]["view"])
-    forward = -V[2, :3]
-    o, d = _ray(rep, hx + 15 + 0.5, hy - 60 + 0.5)
-    cursor = o + ((pressed - o) @ forward) / (d @ forward) * d
-    hand_now = got["hand_r"][:3, :3] @ p_link + got["hand_r"][:3, 3]
-    assert np.linalg.norm(hand_now - cursor) < 5e-3, (hand_now, cursor, hand)
-    assert np.linalg.norm(hand_now - pressed) > 0.2  # it did go up
-    R = got["chest"][:3, :3] @ at_rest["chest"][:3, :3].T
-    tilt = math.degrees(math.acos(min(1.0, (np.trace(R) - 1.0) / 2.0)))
-    assert tilt < 15.0, tilt
-    print(f"hand {1e3 * np.linalg.norm(hand_now - cursor):.3f} mm from the cursor point, "
-          f"moved {np.linalg.norm(hand_now - pressed):.3f} m; chest {tilt:.2f} deg")
+    figures["exit"] = _figures(model, rep, rest_px)
+    for when, (feet, hand, travel, tilt) in figures.items():
+        print(f"{when}: feet {1e3 * feet:.3f} mm, hand {1e3 * hand:.3f} mm from the cursor "
+              f"point, moved {travel:.3f} m; chest {tilt:.2f} deg")
+    for when, (feet, hand, travel, tilt) in figures.items():
+        assert feet < 1e-3, (when, feet)  # the feet did not move
+        assert hand < 5e-3, (when, hand)  # the hand is on the cursor's view-plane point
+        assert travel > 0.2, (when, travel)  # it did go up
+        assert tilt < 15.0, (when, tilt)
+    # the release changed nothing: the settled pose is the pose of the hold
+    assert np.abs(np.array(released["q"]) - np.array(held["q"])).max() < 1e-3
