@@ -11,9 +11,21 @@ IK on the real clock with its time budget (default 4 ms), exactly as the viewer 
 per rate: the hand's distance to the cursor's view-plane point while waving (median, max, the
 share of frames over 5 mm) and after the cursor has rested; the feet's drift; the chest's
 tilt; steps and IK time per frame. Target: the two rates' rest distances within 1 mm of each
-other. (Measured: both 0.0000 mm at rest, 0.0000 mm apart; about a third of the wave frames
-lag by up to 7 cm at both rates alike: on the inward swing the frame-by-frame DLS stops in a
-local minimum that a full solve with restarts, ``armik pose``, gets out of.)
+other.
+
+Measured (load 6-7, 4 ms budget): lag median 0.04 / p95 1.09 / max 1.14 mm at 15 FPS, 0.01 /
+1.05 / 1.14 mm at 60 FPS, rest 0.0000 mm at both, chest 0.1 deg. With a 1 ms budget: 0.12 /
+1.26 / 1.81 mm and 0.05 / 1.12 / 2.34 mm.
+
+The mid-wave lag this benchmark once showed (a third of the frames up to 69 mm behind at both
+rates, median 0.01 mm; main until 4d075d3) was the posture pull, not a local minimum: every
+pointer move restarts the pull, so through a wave it never stops; on the inward swing the
+fixed-pelvis humanoid's right arm sits at its stops (shoulder y 1.047 and z 1.571 rad, the
+wrist at both of its), only the stiff spine and chest can still carry the hand, and the pull
+(0.2 of the way back to the drag's start per step, on exactly those joints) balanced the tasks
+7 cm short. With the pull off the lag was 6 mm (but the chest leaned 22 deg); a full solve from
+a lagging frame took 5 iterations and no restart. Since the humanoid's pelvis floats (4d075d3)
+the root turns and shifts where the arm cannot, and the lag is gone at both rates.
 """
 
 from __future__ import annotations
@@ -89,6 +101,7 @@ def run(fps: float, budget_s: float, rest_s: float) -> dict[str, float]:
     chest = s.link_rotation("chest") @ rest["chest"][:3, :3].T
     return {
         "lag_median_mm": 1e3 * float(np.median(lag)),
+        "lag_p95_mm": 1e3 * float(np.percentile(lag, 95)),
         "lag_max_mm": 1e3 * float(np.max(lag)),
         "lag_over_5mm": float(np.mean(np.asarray(lag) > 5e-3)),
         "rest_mm": 1e3 * float(np.linalg.norm(end - cursor_point)),
@@ -109,13 +122,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(f"humanoid wave, IK budget {args.budget_ms:g} ms/frame, cursor rests {args.rest_s} s, "
           f"load {load_average():.1f}")
-    print(f"{'FPS':>4} {'lag med mm':>10} {'lag max mm':>10} {'rest mm':>8} {'feet mm':>8} "
+    print(f"{'FPS':>4} {'lag med mm':>10} {'lag p95 mm':>10} {'lag max mm':>10} {'rest mm':>8} "
+          f"{'feet mm':>8} "
           f"{'>5 mm':>6} {'chest deg':>9} {'steps/fr':>8} {'IK ms':>6} {'IK p95':>6}")
     ends = {}
     for fps in (15.0, 60.0):
         r = run(fps, args.budget_ms / 1e3, args.rest_s)
         ends[fps] = r.pop("end")
-        print(f"{fps:4.0f} {r['lag_median_mm']:10.2f} {r['lag_max_mm']:10.2f} "
+        print(f"{fps:4.0f} {r['lag_median_mm']:10.2f} {r['lag_p95_mm']:10.2f} "
+              f"{r['lag_max_mm']:10.2f} "
               f"{r['rest_mm']:8.4f} {r['feet_mm']:8.4f} {r['lag_over_5mm']:6.0%} "
               f"{r['chest_deg']:9.2f} "
               f"{r['steps']:8.1f} {r['ik_ms']:6.2f} {r['ik_p95_ms']:6.2f}")

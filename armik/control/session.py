@@ -19,7 +19,7 @@ clock) iterates damped least-squares steps until the pose has converged or the f
 budget (:attr:`PosingSession.budget_s`) is spent, so the pose a drag produces does not depend on
 the frame rate. On a model with stiff joints, after a change each step first pulls q toward the
 pose the drag began at (stiff joints most) until that pull and the tasks balance; the targets
-alone then converge exactly. A step aims each pin at most :attr:`PosingSession.reach` (2 % of
+alone then converge exactly. A step aims each pin at most :attr:`PosingSession.reach` (5 % of
 the model's size) toward its target, so a target that jumped far in one frame (a slow host
 batching pointer moves) is followed along the straight line, as a fast host's small per-frame
 moves are, and settles at the same pose.
@@ -57,7 +57,7 @@ POSTURE_WEIGHT = 0.2  # per step, times stiffness / max stiffness: the pull towa
 #                       start pose while the user moves something (models with stiff joints)
 RELAX_TOL = 1e-4  # [rad] / [m]: the pull and the tasks have balanced when a step moves less
 RELAX_STEPS = 60  # steps with the pull after a change at most
-REACH_FRACTION = 0.02  # of the model's size (the rest pose's link span): the farthest one step
+REACH_FRACTION = 0.05  # of the model's size (the rest pose's link span): the farthest one step
 #                        aims a pin's point; a target farther away is approached along the
 #                        straight line to it (the way a fast host's small per-frame moves go)
 MIN_SPAN = 0.05  # [m]: the size of a model whose link origins all sit closer together
