@@ -112,6 +112,9 @@ def test_humanoid_wave_keeps_both_feet_pinned_the_whole_time():
         poses = model.forward(s.pose(float(t)))
         for foot in ("foot_l", "foot_r"):
             np.testing.assert_allclose(poses[foot][:3, 3], rest[foot][:3, 3], atol=1e-3)
+        for link in ("chest", "head"):  # standing upright: a wave, not a lean or a bow
+            R = poses[link][:3, :3] @ rest[link][:3, :3].T
+            assert np.trace(R) > 1.0 + 2.0 * np.cos(np.radians(5.0)), (link, float(t))
         hand_z.append(poses["hand_r"][2, 3])
     assert max(hand_z) > rest["head"][2, 3]  # the hand goes up above the head and waves
     mid = [model.forward(s.pose(t))["hand_r"][1, 3] for t in np.arange(2.0, 5.5, 0.05)]

@@ -12,10 +12,11 @@ Every clip is made with the public armik API, so it is reproducible and checked 
   towards the tip, two full periods.
 * ``hand_count.toml``: the hand counts one to five from a fist, one finger per second, the
   wrist bent up so the palm faces the clip's camera.
-* ``humanoid_wave.toml``: the humanoid waves with its right hand while swaying; both feet are
-  pinned (IK pins on the feet, targets = their rest positions) at every key, and the floating
-  root (the pelvis) is held at rest (a Pin and an Orient on it), so the legs stand still and the
-  feet stay put between the keys too (the spine sways, not the hips).
+* ``humanoid_wave.toml``: the humanoid stands upright and waves with its right hand above the
+  shoulder; both feet are pinned (IK pins on the feet, targets = their rest positions) at every
+  key, the floating root (the pelvis) is held at rest (a Pin and an Orient on it) and the chest
+  upright (an Orient), so the legs stand still, the feet stay put between the keys too, and
+  only the arm moves.
 """
 
 from __future__ import annotations
@@ -161,27 +162,35 @@ def hand_count() -> object:
 
 
 def humanoid_wave() -> object:
-    """Right-hand wave above the shoulder; the feet stay pinned where they stand at rest."""
+    """Right-hand wave above the shoulder, standing upright; the feet stay pinned where they
+    stand at rest.
+
+    Each key: exact targets -- the hand, both feet, the pelvis held at rest (a Pin and an
+    Orient) and the chest upright (an Orient at its rest orientation); shaping only -- the
+    elbow out to the side at shoulder height (a soft pin), the head upright (a soft Orient) and
+    a Posture pull toward rest weighted by the joints' stiffness, so only the arm moves. The
+    forearm swings side to side about the raised elbow."""
     model = armik.load_model("humanoid")
     rest = model.rest_pose()
     poses = model.forward(rest)
     feet = [armik.Pin(f, (0.0, 0.0, 0.0), poses[f][:3, 3]) for f in ("foot_l", "foot_r")]
-    head0 = poses["head"][:3, 3]
     hips = [armik.Pin("pelvis", (0.0, 0.0, 0.0), poses["pelvis"][:3, 3]),  # the root at rest
             armik.Orient("pelvis", poses["pelvis"][:3, :3])]
+    upright = armik.Orient("chest", poses["chest"][:3, :3])
+    shoulder = poses["upper_arm_r"][:3, 3]
+    elbow = shoulder + np.array([0.04, -0.26, 0.10])  # out to the side, a little up
+    posture = armik.Posture(rest, 1e-3 * np.asarray(model.stiffness))
     clip = empty_clip(model, "wave", Interpolation.MONOTONE)  # the elbow rests at its limit
     clip = clip.with_key(0.0, rest).with_key(0.4, rest)
     q = rest
     times = np.arange(1.4, 6.01, 0.3)
     for k, t in enumerate(times):
         sway = 0.0 if k == 0 else (1.0 if k % 2 else -1.0)  # side to side every 0.3 s
-        hand = np.array([0.10, -0.40 + 0.09 * sway, 1.66])
-        elbow = np.array([0.06, -0.40, 1.42])
-        head = head0 + np.array([0.0, 0.03 + 0.01 * sway, -0.005])  # lean away from the arm
-        pins = [armik.Pin("hand_r", (0.0, 0.0, 0.0), hand), *feet, *hips,
-                armik.Pin("head", (0.0, 0.0, 0.0), head, weight=0.3),
-                armik.Pin("forearm_r", (0.0, 0.0, 0.0), elbow, weight=0.3)]
-        q = _solve(model, pins, q, f"humanoid at t={t:.1f}", tol=1e-4, exact=5)
+        hand = elbow + np.array([0.0, 0.10 * sway, 0.23])  # the forearm up, tilting
+        tasks = [armik.Pin("hand_r", (0.0, 0.0, 0.0), hand), *feet, *hips, upright,
+                 armik.Pin("forearm_r", (0.0, 0.0, 0.0), elbow, weight=0.3),
+                 armik.Orient("head", poses["head"][:3, :3], weight=0.3), posture]
+        q = _solve(model, tasks, q, f"humanoid at t={t:.1f}", tol=1e-4, exact=6)
         clip = clip.with_key(float(t), q)
     clip = clip.with_key(7.4, rest).with_key(7.8, rest)
     # seen from the front-right: the face and the waving right hand (-y) towards the camera
