@@ -152,6 +152,14 @@ class PtyServer:
         # read an instruction and not yet computed the replies, a reply's due time while it
         # waits to write it, +inf while idle (nothing read is unanswered)
         self._owed = math.inf
+        # Bytes through the pty, both ends: this server's reads and writes on the master, and
+        # what a client of this process says it wrote and took on the slave (client_wrote,
+        # client_took, client_flushed). The kernel passes pty bytes on in a work item, which a
+        # loaded host can run tens of ms late: bytes in flight are in neither end's queue.
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self._client_out = 0
+        self._client_in = 0
 
     def client_baud(self) -> int:
         """The baud rate the client configured on the port (termios output speed)."""
@@ -194,16 +202,34 @@ class PtyServer:
         _SERVING[self.path] = self
         return self.path
 
+    def client_wrote(self, n: int) -> None:
+        """A client of this process wrote ``n`` bytes to the slave (for :meth:`owes_reply`)."""
+        self._client_out += n
+
+    def client_took(self, n: int) -> None:
+        """A client of this process read ``n`` bytes from the slave."""
+        self._client_in += n
+
+    def client_flushed(self) -> None:
+        """A client of this process dropped its input (the SDK does before each packet):
+        everything written so far counts as taken."""
+        self._client_in = self.bytes_out
+
     def owes_reply(self) -> bool:
-        """True when an instruction the client wrote is still unread by this server, or a
-        reply is due and not yet written: a client waiting now waits for this thread to be
+        """True while the exchange is held up by the host rather than by the bus: an
+        instruction the client wrote has not reached this server (still in the kernel's pty
+        queue, or unread), or a reply is due and not yet written, or written and not yet
+        delivered. A client waiting then waits for a thread (this one, or the kernel's) to be
         scheduled, not for a servo that chose to stay silent or to answer late.
 
-        For a client in the same process (a test), so that the SDK's fixed per-packet timeout
-        counts only the time the simulated bus had to answer. False once stopped."""
+        For a client in the same process (a test) that reports its bytes (``client_wrote``,
+        ``client_took``, ``client_flushed``), so that the SDK's fixed per-packet timeout counts
+        only the time the simulated bus had to answer. False once stopped."""
         thread = self._thread
         if self._master < 0 or self._stop.is_set() or thread is None or not thread.is_alive():
             return False
+        if self._client_out > self.bytes_in or self.bytes_out > self._client_in:
+            return True
         if time.monotonic() >= self._owed:
             return True
         waiting = array.array("i", [0])
@@ -286,6 +312,7 @@ class PtyServer:
                 self._owed = -math.inf
                 try:
                     data = os.read(self._master, 4096)
+                    self.bytes_in += len(data)
                 except OSError:
                     self._owed = math.inf
                     time.sleep(0.001)
@@ -332,6 +359,7 @@ class PtyServer:
                     return
                 raise
             view = view[n:]
+            self.bytes_out += n
 
 
 LATENCY_TIMER = 16  # ms, as in the SDK's port_handler

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import signal
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 
@@ -226,6 +227,7 @@ def _timeouts_in_bus_time() -> None:
     untouched (no server of this process serves them)."""
     from dynamixel_sdk import PortHandler
 
+    from armik.hardware.port import ExclusivePort
     from sim.transport import serving
 
     def isPacketTimeout(self: PortHandler) -> bool:  # noqa: N802 - the SDK's name
@@ -239,7 +241,41 @@ def _timeouts_in_bus_time() -> None:
         self.packet_timeout = 0
         return True
 
+    # The ports report their bytes to the server of this process that serves them, so that it
+    # can tell bytes still in the kernel's pty queue (see PtyServer.owes_reply).
+    for cls in (PortHandler, ExclusivePort):
+        _count_bytes(cls, serving)
     PortHandler.isPacketTimeout = isPacketTimeout
+
+
+def _count_bytes(cls: type, serving: Any) -> None:
+    """Wrap ``cls``'s own readPort, writePort and clearPort to report to ``serving(port)``."""
+    read, write, clear = (cls.__dict__.get(n) for n in ("readPort", "writePort", "clearPort"))
+
+    def readPort(self: Any, length: int) -> Any:  # noqa: N802 - the SDK's name
+        data = read(self, length)
+        server = serving(self.port_name)
+        if server is not None and data:
+            server.client_took(len(data))
+        return data
+
+    def writePort(self: Any, packet: Any) -> int:  # noqa: N802 - the SDK's name
+        n: int = write(self, packet)
+        server = serving(self.port_name)
+        if server is not None and n > 0:
+            server.client_wrote(n)
+        return n
+
+    def clearPort(self: Any) -> None:  # noqa: N802 - the SDK's name
+        clear(self)
+        server = serving(self.port_name)
+        if server is not None:
+            server.client_flushed()
+
+    for name, fn, wrapper in (("readPort", read, readPort), ("writePort", write, writePort),
+                              ("clearPort", clear, clearPort)):
+        if fn is not None:
+            setattr(cls, name, wrapper)
 
 
 @pytest.fixture(scope="session", autouse=True)

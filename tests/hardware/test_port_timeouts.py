@@ -61,18 +61,21 @@ def _bus() -> SimBus:
     return SimBus([SimServo(1, "XL430-W250")], baud=1_000_000)
 
 
-def test_the_sim_owes_a_reply_while_an_instruction_is_unread_and_not_when_idle():
+def test_the_sim_owes_a_reply_until_the_exchange_is_through_and_not_when_idle():
     server = PtyServer(_bus())
     path = server.start()
+    ping = bytes.fromhex("fffffd00010300011" "94e")
     try:
         assert serving(path) is server
         assert server.owes_reply() is False  # idle: a client's wait would be a real timeout
-        # an instruction the server has not answered yet (here it is kept waiting on the bus,
-        # as a descheduled thread would be) is owed
         fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         try:
-            with server.bus._lock:
-                os.write(fd, bytes.fromhex("fffffd00010300010019 4e".replace(" ", "")))
+            # written by the client, not yet through the kernel's pty queue (as a loaded host
+            # leaves it): owed
+            server.client_wrote(len(ping))
+            assert server.owes_reply() is True
+            with server.bus._lock:  # arrived, but the serving thread is kept from answering
+                os.write(fd, ping)
                 time.sleep(0.01)
                 assert server.owes_reply() is True
             deadline = time.monotonic() + 10  # served now: the ping's status comes back
@@ -85,6 +88,15 @@ def test_the_sim_owes_a_reply_while_an_instruction_is_unread_and_not_when_idle()
                 except BlockingIOError:
                     pass
             assert got[:5] == b"\xff\xff\xfd\x00\x01" and got[7] == 0x55  # a status
+            assert server.bytes_out == len(got) and server.owes_reply() is True  # not taken yet
+            server.client_took(len(got))
+            assert server.owes_reply() is False  # through: nothing is owed
+            server.client_wrote(len(ping))  # another ping, whose status the client drops
+            os.write(fd, ping)
+            deadline = time.monotonic() + 10
+            while server.bytes_out == len(got) and time.monotonic() < deadline:
+                time.sleep(0.002)
+            server.client_flushed()
             assert server.owes_reply() is False
         finally:
             os.close(fd)

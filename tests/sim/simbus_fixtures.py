@@ -30,9 +30,9 @@ class WaitingPort(dxl.PortHandler):  # type: ignore[misc,name-defined]
     ``test_sim_cli`` keeps the SDK's own PortHandler against a sim in its own process."""
 
     def readPort(self, length: int) -> bytes:  # noqa: N802 - PortHandler's name; the SDK calls it
-        data: bytes = self.ser.read(length)
+        data: bytes = super().readPort(length)
         if not data and select.select([self.ser.fd], [], [], 0.001)[0]:
-            data = self.ser.read(length)
+            data = super().readPort(length)
         return data
 
 
