@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from armik.core import codegen
+from armik.core import codegen, taskgen
 from armik.core import kernel as K
 from armik.core.limits import TWO_PI, clamp_step, speed_caps
 from armik.core.linsolve import FULL_MAX, solve_spd_full
@@ -110,8 +110,8 @@ class Plan:
     tuple: the generated FK of the links involved, the compact columns (the q entries the tasks
     move), per link its chain as (kind, child, qi, axis code, axis, compact column)."""
 
-    __slots__ = ("balls", "chains", "colinfo", "fk", "n_links", "nc", "qcols", "r_array",
-                 "scaled")
+    __slots__ = ("balls", "chains", "colinfo", "direction", "fk", "masked", "n_links", "nc",
+                 "qcols", "r_array", "rows", "scaled")
 
     def __init__(self, model: Model, key: tuple[tuple[int, int], ...]) -> None:
         lis = sorted({li for _k, li in key if li >= 0})
@@ -139,6 +139,17 @@ class Plan:
         stiff = model.stiffness
         self.r_array = 1.0 / np.sqrt(stiff[qcols])
         self.scaled = not model.uniform_stiffness
+        # a step's solves as generated code (armik.core.taskgen), where it applies: the first,
+        # and the active set's re-solves with columns locked (in the n x n form, and in the
+        # m x m one while more than m columns are free)
+        r = self.r_array.tolist() if self.scaled else None
+        self.rows = sum(taskgen.ROWS[k] for k, _li in key if k != _POSTURE)
+        self.direction = None if every else taskgen.compile_direction(self.chains, key,
+                                                                      self.nc, r)
+        self.masked = None if self.direction is None else (
+            taskgen.compile_direction(self.chains, key, self.nc, r, True, False),
+            taskgen.compile_direction(self.chains, key, self.nc, r, True, True)
+            if self.nc > self.rows + 1 else None)
 
 
 def plan(model: Model, key: tuple[tuple[int, int], ...],
@@ -297,7 +308,27 @@ class FastTaskProblem:
         E = sum(map(float.__mul__, e, e))
         return FastEval(q, Rs, ps, e, extra, E, E_t, err2)
 
-    def columns(self, ev: FastEval) -> F64:
+    def columns(self, ev: FastEval) -> F64 | None:
+        """What :meth:`step` takes: the stacked Jacobian (:meth:`jacobian`), or None when the
+        plan's generated direction forms it in the step itself."""
+        return None if self.plan.direction is not None else self.jacobian(ev)
+
+    def _gains(self, ev: FastEval) -> list[Any]:
+        """Per task what the generated direction needs: a Pin's world point, the gain G of an
+        Orient (``J_r^-1`` of its error) or an Aim (2x3), flattened."""
+        out: list[Any] = []
+        for spec, ex in zip(self.specs, ev.extra):
+            kind = spec[0]
+            if kind == _PIN:
+                out.append(ex)
+            elif kind == _ORIENT:
+                out.append(jr_inv9(*ex))
+            else:
+                g1, g2 = _aim_gain(ex, spec[4], spec[5], spec[6])
+                out.append(g1 + g2)
+        return out
+
+    def jacobian(self, ev: FastEval) -> F64:
         """The stacked Jacobian (rows times sqrt(weight)) over the plan's compact columns."""
         if ev.J is not None:
             return ev.J
@@ -455,28 +486,47 @@ class FastTaskProblem:
     def _clamp(self, dq: list[float], max_step: float) -> list[float]:
         return clamp_step(dq, max_step, self.caps)
 
-    def step(self, ev: FastEval, J: F64, lam: float, max_step: float) -> list[float]:
+    def step(self, ev: FastEval, J: F64 | None, lam: float, max_step: float) -> list[float]:
         """The next q (a new list) from ``ev``: :func:`armik.core.reference.step` (damped
-        direction, step clamp, the limits as an active set, wraps, ball shortening)."""
+        direction, step clamp, the limits as an active set, wraps, ball shortening). ``J`` is
+        what :meth:`columns` gave: None for the plan's generated first solve."""
         pl = self.plan
         q = ev.q
         info = pl.colinfo
-        e = np.array(ev.e)
-        dq = self._clamp(self._direction(J, e, lam, None), max_step)
+        rows: list[list[float]] = []
+        fused = J is None and pl.direction is not None and pl.masked is not None
+        if fused:
+            gains = self._gains(ev)
+            raw, rows = pl.direction(ev.Rs, ev.ps, gains, self.sw, ev.e, lam)  # type: ignore[misc]
+        else:
+            J = self.jacobian(ev) if J is None else J
+            raw = self._direction(J, np.array(ev.e), lam, None)
+        dq = self._clamp(raw, max_step)
         fixed: dict[int, float] = {}
-        res = e
+        res: Any = None
         for _round in range(4):
             hit = [(c, lo, hi) for c, qi, lo, hi, wr, _b in info
                    if not wr and c not in fixed and not lo <= q[qi] + dq[c] <= hi]
             if not hit:
                 break
+            if res is None:
+                res = ev.e[:] if fused else np.array(ev.e)
             for c, lo, hi in hit:
                 qi = pl.qcols[c]
                 f = fixed[c] = (lo if q[qi] + dq[c] < lo else hi) - q[qi]
-                res = res - J[:, c] * f
-            dq = self._clamp(self._direction(J, res, lam,
-                                             [c for c in range(pl.nc) if c not in fixed]),
-                             max_step)
+                if fused:
+                    for i, row in enumerate(rows):
+                        res[i] -= row[c] * f
+                else:
+                    res = res - J[:, c] * f  # type: ignore[index]
+            if fused:
+                keep = [0.0 if c in fixed else 1.0 for c in range(pl.nc)]
+                solve = pl.masked[pl.rows < pl.nc - len(fixed)]  # type: ignore[index]
+                raw = solve(ev.Rs, ev.ps, gains, self.sw, res, lam, keep)[0]  # type: ignore[misc]
+            else:
+                raw = self._direction(J, res, lam,  # type: ignore[arg-type]
+                                      [c for c in range(pl.nc) if c not in fixed])
+            dq = self._clamp(raw, max_step)
         qn = q[:]
         for c, qi, lo, hi, wr, base in info:
             v = q[qi] + fixed.get(c, dq[c]) if fixed else q[qi] + dq[c]

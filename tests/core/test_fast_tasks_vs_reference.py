@@ -15,9 +15,11 @@ from hypothesis import strategies as st
 
 import armik
 from armik.core import ik
+from armik.core import reference as ref
 from armik.core.fasttasks import FastTaskProblem, jr_inv9, log9, supports
 from armik.core.linsolve import FULL_MAX, SMALL_N, solve_spd, solve_spd_full
 from armik.core.so3 import exp_so3, log_so3, right_jacobian_inverse_so3
+from armik.core.spec import JointKind
 from armik.core.taskproblem import TaskProblem
 from armik.errors import IKError
 from tests.helpers.strategies import models
@@ -70,7 +72,7 @@ def test_fast_task_step_equals_the_reference_step_on_random_trees_and_mixes(mode
     np.testing.assert_allclose(fev.err2, sev.err2, rtol=1e-12, atol=1e-15)
     J = slow.columns(sev)
     cols = fast.plan.qcols
-    np.testing.assert_allclose(fast.columns(fev), J[:, cols], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.jacobian(fev), J[:, cols], rtol=0, atol=1e-12)
     others = np.setdiff1d(np.arange(model.dof), cols)
     assert not J[:, others].any()  # the columns the plan leaves out are zero in the reference
     max_step = float(rng.choice([0.05, 0.2, 1.2]))
@@ -82,6 +84,53 @@ def test_fast_task_step_equals_the_reference_step_on_random_trees_and_mixes(mode
     want = np.array(slow.step(sev, J, lam, max_step))
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     assert model.limits.contains(got)
+
+
+@settings(max_examples=150, deadline=None)
+@given(models(max_links=9, kinds=(JointKind.REVOLUTE, JointKind.PRISMATIC, JointKind.FIXED)),
+       st.data())
+def test_generated_direction_equals_the_reference_direction(model, data):
+    """Pin/Orient/Aim mixes on revolute and prismatic chains take the generated first solve
+    (armik.core.taskgen): its rows are the reference's stacked Jacobian and its direction the
+    reference's damped least-squares direction (both forms, stiffness-scaled), to 1e-12; so
+    are its re-solves with columns locked at limits."""
+    seed = data.draw(st.integers(0, 2**31))
+    if data.draw(st.booleans()):
+        stiff = data.draw(st.lists(st.floats(0.05, 50.0), min_size=len(model.spec.joints),
+                                   max_size=len(model.spec.joints)))
+        model = armik.Model(replace(model.spec, joints=tuple(
+            replace(j, stiffness=s) for j, s in zip(model.spec.joints, stiff))))
+    kinds = data.draw(st.lists(st.sampled_from(["pin", "orient", "aim"]), min_size=1,
+                               max_size=4))
+    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=len(kinds),
+                               max_size=len(kinds)))
+    rng = np.random.default_rng(seed)
+    tasks = _random_tasks(model, rng, kinds, links)
+    q = rng.uniform(model.limits.lower, model.limits.upper)
+    fast, slow = FastTaskProblem(model, tasks), TaskProblem(model, tasks)
+    assert fast.plan.direction is not None
+    fev, sev = fast.evaluate(q.tolist()), slow.evaluate(q.tolist())
+    lam = float(rng.choice([1e-9, 1e-3])) + sev.E
+    raw, rows = fast.plan.direction(fev.Rs, fev.ps, fast._gains(fev), fast.sw, fev.e, lam)
+    J = slow.columns(sev)
+    cols = fast.plan.qcols
+    np.testing.assert_allclose(np.array(rows).reshape(len(fev.e), len(cols)), J[:, cols],
+                               rtol=0, atol=1e-12)
+    want = ref.direction(J, np.array(sev.e), lam, model.stiffness, cols)
+    np.testing.assert_allclose(raw, want[cols], rtol=0,
+                               atol=1e-12 * max(1.0, np.abs(want).max(initial=0.0)))
+    assert fast.columns(fev) is None  # the step forms its first solve itself
+    # the active set's re-solves: some columns locked, another residual
+    pl = fast.plan
+    locked = rng.random(len(cols)) < 0.4
+    keep = [0.0 if lk else 1.0 for lk in locked]
+    res = (np.array(sev.e) + rng.normal(size=len(sev.e)) * 0.01).tolist()
+    free = [c for c, lk in zip(cols, locked) if not lk]
+    solve = pl.masked[pl.rows < len(free)]
+    got = solve(fev.Rs, fev.ps, fast._gains(fev), fast.sw, res, lam, keep)[0]
+    want = ref.direction(J, np.array(res), lam, model.stiffness, free)
+    np.testing.assert_allclose(got, want[cols], rtol=0,
+                               atol=1e-12 * max(1.0, np.abs(want).max(initial=0.0)))
 
 
 @settings(max_examples=200, deadline=None)
