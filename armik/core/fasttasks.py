@@ -29,8 +29,9 @@ from armik.core import kernel as K
 from armik.core.limits import TWO_PI, clamp_step, speed_caps
 from armik.core.linsolve import FULL_MAX, solve_spd_full
 from armik.core.pins import Pin
-from armik.core.so3 import quat9, rotvec3
+from armik.core.so3 import jr_inv9, log9
 from armik.core.solver import solver_for
+from armik.core.taskgen import aim_gain
 from armik.core.tasks import Aim, Orient, Posture
 from armik.core.tree import Model
 from armik.errors import IKError, UnknownNameError
@@ -48,59 +49,6 @@ def supports(model: Model, tasks: Sequence[object]) -> bool:
     if not tasks or not all(type(t) in _TYPES for t in tasks):
         return False
     return all(r[0] in KINDS for chain in model._anc_movable for r in chain)
-
-
-# ---------------------------------------------------------------------------- float SO(3)
-
-def log9(m: K.R9) -> K.P3:
-    """Principal rotation vector [rad] of a row-major rotation: :func:`armik.core.so3.quat9`
-    then :func:`armik.core.so3.rotvec3`, the operations of :func:`armik.core.so3.log_so3`."""
-    return rotvec3(*quat9(*m))
-
-
-def jr_inv9(x: float, y: float, z: float) -> K.R9:
-    """``J_r(phi)^-1 = I + [phi]x / 2 + c [phi]x^2`` (as :func:`armik.core.so3.
-    right_jacobian_inverse_so3`), row-major."""
-    t2 = x * x + y * y + z * z
-    if t2 < 1e-4:
-        c = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
-    else:
-        t = math.sqrt(t2)
-        c = 1.0 / t2 - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
-    # [phi]x^2 = phi phi^T - t2 I
-    return (1.0 + c * (x * x - t2), -0.5 * z + c * x * y, 0.5 * y + c * x * z,
-            0.5 * z + c * x * y, 1.0 + c * (y * y - t2), -0.5 * x + c * y * z,
-            -0.5 * y + c * x * z, 0.5 * x + c * y * z, 1.0 + c * (z * z - t2))
-
-
-def _aim_gain(u: K.P3, d: K.P3, b1: K.P3, b2: K.P3) -> tuple[K.P3, K.P3]:
-    """The 2x3 matrix G with the Aim rows ``G @ J_w`` (as :meth:`armik.core.tasks.Aim.jacobian`)."""
-    ux, uy, uz = u
-    dx, dy, dz = d
-    wx, wy, wz = uy * dz - uz * dy, uz * dx - ux * dz, ux * dy - uy * dx
-    s = math.sqrt(wx * wx + wy * wy + wz * wz)
-    c = ux * dx + uy * dy + uz * dz
-    # A = -c I + u d^T (d(u x d) = A omega)
-    A = (-c + ux * dx, ux * dy, ux * dz, uy * dx, -c + uy * dy, uy * dz,
-         uz * dx, uz * dy, -c + uz * dz)
-    M: tuple[float, ...]
-    if s < 1e-9:
-        if c < 0.0:
-            return b1, b2  # opposite: B
-        M = A  # aligned: -B A
-    else:
-        th = math.atan2(s, c)
-        nx, ny, nz = wx / s, wy / s, wz / s
-        na = (nx * A[0] + ny * A[3] + nz * A[6], nx * A[1] + ny * A[4] + nz * A[7],
-              nx * A[2] + ny * A[5] + nz * A[8])
-        v = (c * na[0] - s * wx, c * na[1] - s * wy, c * na[2] - s * wz)
-        f = th / s
-        n3 = (nx, ny, nz)
-        M = tuple(n3[i] * v[j] + f * (A[3 * i + j] - n3[i] * na[j])
-                  for i in range(3) for j in range(3))
-    g = tuple(-(b[0] * M[j] + b[1] * M[3 + j] + b[2] * M[6 + j])
-              for b in (b1, b2) for j in range(3))
-    return (g[0], g[1], g[2]), (g[3], g[4], g[5])
 
 
 # ---------------------------------------------------------------------------- the plan
@@ -324,7 +272,7 @@ class FastTaskProblem:
             elif kind == _ORIENT:
                 out.append(jr_inv9(*ex))
             else:
-                g1, g2 = _aim_gain(ex, spec[4], spec[5], spec[6])
+                g1, g2 = aim_gain(ex, spec[4], spec[5], spec[6])
                 out.append(g1 + g2)
         return out
 
@@ -374,7 +322,7 @@ class FastTaskProblem:
                         r2[c] = sw * (g20 * a0 + g21 * a1 + g22 * a2)
                 rows += (r0, r1, r2)
                 continue
-            (g00, g01, g02), (g10, g11, g12) = _aim_gain(ex, spec[4], spec[5], spec[6])
+            (g00, g01, g02), (g10, g11, g12) = aim_gain(ex, spec[4], spec[5], spec[6])
             r0, r1 = [0.0] * nc, [0.0] * nc
             for c, kd, a, _o in axes:
                 if kd != K.K_PRISMATIC:

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from armik.core.kernel import so3_coefficients
+from armik.core.kernel import P3, R9, so3_coefficients
 
 F64 = NDArray[np.float64]
 
@@ -155,6 +155,27 @@ def rotvec3(w: float, x: float, y: float, z: float) -> tuple[float, float, float
     s = math.sqrt(x * x + y * y + z * z)
     k = 2.0 / max(w, 1e-300) if s < 1e-12 else 2.0 * math.atan2(s, w) / s
     return k * x, k * y, k * z
+
+
+def log9(m: R9) -> P3:
+    """Principal rotation vector [rad] of a row-major rotation: :func:`quat9` then :func:`rotvec3`,
+    the operations of :func:`log_so3`."""
+    return rotvec3(*quat9(*m))
+
+
+def jr_inv9(x: float, y: float, z: float) -> R9:
+    """``J_r(phi)^-1 = I + [phi]x / 2 + c [phi]x^2`` (as
+    :func:`right_jacobian_inverse_so3`, on floats), row-major."""
+    t2 = x * x + y * y + z * z
+    if t2 < 1e-4:
+        c = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+    else:
+        t = math.sqrt(t2)
+        c = 1.0 / t2 - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
+    # [phi]x^2 = phi phi^T - t2 I
+    return (1.0 + c * (x * x - t2), -0.5 * z + c * x * y, 0.5 * y + c * x * z,
+            0.5 * z + c * x * y, 1.0 + c * (y * y - t2), -0.5 * x + c * y * z,
+            -0.5 * y + c * x * z, 0.5 * x + c * y * z, 1.0 + c * (z * z - t2))
 
 
 def _rotvec4(w: float, x: float, y: float, z: float) -> F64:

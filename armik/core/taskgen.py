@@ -6,9 +6,9 @@ tasks as lists of floats, turns it into a numpy array, multiplies it by its tran
 with the written-out Cholesky. At the size of a full pose (6 rows, 6-7 columns) the conversions
 and the per-column loops cost more than the arithmetic. Here the same rows
 (``sqrt(w) * (a x (p - o))`` for a point, ``sqrt(w) * G a`` for an orientation or an aim, with
-``G`` the task's gain: :func:`armik.core.fasttasks.jr_inv9`, or the Aim's 2x3 matrix) are written
-out once per plan, the entries that are zero by structure (a joint not above the task's link,
-a prismatic joint in a rotation row) left out, and the damped normal equations of
+``G`` the task's gain: :func:`armik.core.so3.jr_inv9`, or the Aim's 2x3 :func:`aim_gain`) are
+written out once per plan, the entries that are zero by structure (a joint not above the
+task's link, a prismatic joint in a rotation row) left out, and the damped normal equations of
 :func:`armik.core.reference.direction` (the m x m form when there are fewer rows than columns,
 else n x n; columns scaled by the stiffness ``W_q^-1/2``) built and solved by Cholesky in the
 same function. Its floats differ from the numpy path's only by the order of the sums (rounding);
@@ -22,11 +22,13 @@ function returns.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from armik.core import codegen
 from armik.core import kernel as K
+from armik.core.kernel import P3
 from armik.core.linsolve import FULL_MAX
 
 PIN, ORIENT, AIM = 0, 1, 2  # the task kinds a generated direction covers
@@ -34,6 +36,36 @@ ROWS = (3, 3, 2)
 
 # per link: (kind, child, qi, axis code, ax, ay, az, compact column, parent, origin rotation)
 Chain = Sequence[tuple[int, int, int, int, float, float, float, int, int, Any]]
+
+
+def aim_gain(u: P3, d: P3, b1: P3, b2: P3) -> tuple[P3, P3]:
+    """The 2x3 matrix G with the Aim rows ``G @ J_w`` (as :meth:`armik.core.tasks.Aim.jacobian`)."""
+    ux, uy, uz = u
+    dx, dy, dz = d
+    wx, wy, wz = uy * dz - uz * dy, uz * dx - ux * dz, ux * dy - uy * dx
+    s = math.sqrt(wx * wx + wy * wy + wz * wz)
+    c = ux * dx + uy * dy + uz * dz
+    # A = -c I + u d^T (d(u x d) = A omega)
+    A = (-c + ux * dx, ux * dy, ux * dz, uy * dx, -c + uy * dy, uy * dz,
+         uz * dx, uz * dy, -c + uz * dz)
+    M: tuple[float, ...]
+    if s < 1e-9:
+        if c < 0.0:
+            return b1, b2  # opposite: B
+        M = A  # aligned: -B A
+    else:
+        th = math.atan2(s, c)
+        nx, ny, nz = wx / s, wy / s, wz / s
+        na = (nx * A[0] + ny * A[3] + nz * A[6], nx * A[1] + ny * A[4] + nz * A[7],
+              nx * A[2] + ny * A[5] + nz * A[8])
+        v = (c * na[0] - s * wx, c * na[1] - s * wy, c * na[2] - s * wz)
+        f = th / s
+        n3 = (nx, ny, nz)
+        M = tuple(n3[i] * v[j] + f * (A[3 * i + j] - n3[i] * na[j])
+                  for i in range(3) for j in range(3))
+    g = tuple(-(b[0] * M[j] + b[1] * M[3 + j] + b[2] * M[6 + j])
+              for b in (b1, b2) for j in range(3))
+    return (g[0], g[1], g[2]), (g[3], g[4], g[5])
 
 
 def _axis(lines: list[str], name: str, kind: int, axc: int, a: tuple[float, float, float],

@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 import armik
 from armik.core import ik
 from armik.core import reference as ref
-from armik.core.fasttasks import FastTaskProblem, jr_inv9, log9, supports
+from armik.core.fasttasks import FastTaskProblem, supports
 from armik.core.linsolve import FULL_MAX, SMALL_N, solve_spd, solve_spd_full
-from armik.core.so3 import exp_so3, log_so3, right_jacobian_inverse_so3
+from armik.core.so3 import exp_so3, jr_inv9, log9, log_so3, right_jacobian_inverse_so3
 from armik.core.spec import JointKind
 from armik.core.taskproblem import TaskProblem
 from armik.errors import IKError
