@@ -90,7 +90,7 @@ class Structure:
         self.components = list(comps.values())
         self.group_cols = [sorted({c for k in comp for c in self.idx[k]})
                            for comp in self.components]
-        # groups of one or two pins: plain-float m x m normal matrix J J^T (formed by the
+        # groups of one to four pins: plain-float m x m normal matrix J J^T (formed by the
         # generated Jacobian code, downdated by the active set; armik.core.normal_equations)
         self.layouts = [normal_equations.GroupLayout([self.idx[k] for k in comp])
                         if 3 * len(comp) <= normal_equations.MAX_ROWS else None
@@ -291,9 +291,9 @@ class Problem:
                lam: float, locked: set[int] | None, dq: list[float]) -> None:
         """Pins that share columns, solved together: the m x m form ``J^T (J J^T + lam I)^-1 e``
         when the group has fewer rows than columns, else the n x n form
-        ``(J^T J + lam I)^-1 J^T e`` (rows and errors scaled by sqrt(weight)). Two pins: plain
-        floats, and a re-solve with more columns locked downdates the kept J J^T; more pins:
-        numpy."""
+        ``(J^T J + lam I)^-1 J^T e`` (rows and errors scaled by sqrt(weight)). Up to four pins:
+        plain floats, and a re-solve with more columns locked downdates the kept J J^T; more
+        pins: numpy."""
         st = self.st
         gcols = st.group_cols[g]
         cset = [c for c in gcols if c not in locked] if locked else gcols

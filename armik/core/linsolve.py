@@ -106,8 +106,8 @@ def _compile_spd_solver(n: int, full: bool = False
     return env["solve"]  # type: ignore[return-value]
 
 
-# sizes of the plain-float group solves (armik.core.normal_equations): 3 and 6 rows
-SPD_SOLVERS = {n: _compile_spd_solver(n) for n in (3, 6)}
+# sizes of the plain-float group solves (armik.core.normal_equations): 3 to 12 rows
+SPD_SOLVERS = {n: _compile_spd_solver(n) for n in (3, 6, 9, 12)}
 
 
 FULL_MAX = 12  # largest system solve_spd_full writes out (numpy above)

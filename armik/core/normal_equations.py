@@ -10,7 +10,8 @@ with ``v_c`` the column's weighted rows. Locking a column at a limit (the active
 :mod:`armik.core.dls`) removes its term: ``S -= v_c v_c^T`` (a downdate, a few products)
 instead of rebuilding S over every remaining column. The sums are formed per 3x3 block of a pin
 pair over the columns both pins move, so columns private to one pin cost 6 products, not 21.
-Used for groups of two pins (m = 6: hands through the spine); larger groups use numpy.
+Used for groups of up to four pins (m <= 12: the humanoid's hands and feet through its floating
+root); larger groups use numpy.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections.abc import Sequence
 from armik.core.kernel import P3
 from armik.core.linsolve import SPD_SOLVERS, solve_spd
 
-MAX_ROWS = 6  # groups with more rows than this are solved with numpy
+MAX_ROWS = 12  # groups with more rows than this are solved with numpy
 
 
 def _t(i: int, j: int) -> int:

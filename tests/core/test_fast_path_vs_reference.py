@@ -27,7 +27,7 @@ def test_fast_pin_step_equals_the_reference_step_on_random_trees(model, data):
                                    max_size=len(model.spec.joints)))
         model = armik.Model(replace(model.spec, joints=tuple(
             replace(j, stiffness=s) for j, s in zip(model.spec.joints, stiff))))
-    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=1, max_size=3))
+    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=1, max_size=4))
     rng = np.random.default_rng(seed)
     q = rng.uniform(model.limits.lower, model.limits.upper)
     if at_limits:  # some entries exactly at a limit, as after earlier steps

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import armik
 from armik.core import normal_equations
 from armik.core.dls import Problem
-from armik.core.linsolve import SPD_SOLVERS, solve_spd
+from armik.core.linsolve import SMALL_N, SPD_SOLVERS, solve_spd
 from tests.helpers.strategies import models, q_within
 
 HANDS = ("hand_l", "hand_r")
@@ -100,7 +100,10 @@ def test_unrolled_spd_solver_is_solve_spd_written_out(n):
         A = M @ M.T + 10.0 ** rng.uniform(-8, 0) * np.eye(n)
         b = rng.normal(size=n)
         got = SPD_SOLVERS[n](lower(A).tolist(), b.tolist())
-        assert got == solve_spd(A.tolist(), b.tolist())  # same operations, same order
+        if n <= SMALL_N:  # where solve_spd loops in floats: the same operations, same order
+            assert got == solve_spd(A.tolist(), b.tolist())
+        want = np.linalg.solve(A, b)  # beyond, solve_spd is numpy's: equal to rounding
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max() + 1e-12)
         np.testing.assert_allclose(A @ np.array(got), b, atol=1e-8 * np.abs(A).max())
 
 
@@ -113,7 +116,8 @@ def test_unrolled_spd_solver_stays_finite_on_a_singular_matrix():
 @pytest.mark.parametrize("name,links", [
     ("humanoid", ("hand_l", "hand_r", "foot_l", "foot_r")),
     ("planar10", ("tip",)),
-    ("hand", ("index_tip", "middle_tip", "thumb_tip")),  # 9 rows: numpy, no generated J J^T
+    ("hand", ("index_tip", "middle_tip", "thumb_tip")),  # 9 rows
+    ("hand", ("index_tip", "middle_tip", "ring_tip", "pinky_tip", "thumb_tip")),  # 15: numpy
 ])
 def test_generated_normals_equal_build_for_every_group(name, links):
     m = armik.load_model(name)
