@@ -3,12 +3,13 @@
 :mod:`armik.core.reference` defines FK, every task's error and Jacobian and the damped
 least-squares step with its active set; :class:`armik.core.taskproblem.TaskProblem` runs that
 definition in numpy. This module computes the same numbers with the generated forward kinematics
-(:mod:`armik.core.codegen`) and per-column float arithmetic, and solves the small systems of a
-step in numpy products and the written-out Cholesky of :mod:`armik.core.linsolve` (up to
-``FULL_MAX`` unknowns in the smaller form; numpy's solve beyond). Measured on a 6x7 Jacobian:
-a plain-float normal matrix costs twice the numpy product, and ``numpy.linalg.solve`` costs
-twice the written-out Cholesky. Tests hold it equal to the reference to 1e-12 on
-hypothesis-generated trees and task mixes (tests/core/test_fast_tasks_vs_reference.py).
+(:mod:`armik.core.codegen`) and per-column float arithmetic. A mix without a Posture on
+revolute and prismatic chains solves its step in code generated for its plan
+(:mod:`armik.core.taskgen`: rows, normal equations and Cholesky written out, full pose 25-30 %
+faster than the numpy products); any other mix in numpy products and the written-out Cholesky of
+:mod:`armik.core.linsolve` (up to ``FULL_MAX`` unknowns in the smaller form; numpy's solve
+beyond). Tests hold both equal to the reference to 1e-12 on hypothesis-generated trees and task
+mixes (tests/core/test_fast_tasks_vs_reference.py).
 
 Only the built-in task types on joint kinds listed in :data:`KINDS` (every movable kind,
 the free root included) take this path;
