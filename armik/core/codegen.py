@@ -68,12 +68,21 @@ class _Constants(ast.NodeTransformer):
         return ast.copy_location(ast.Constant(_value(mt.group(1))), node)
 
 
-def compile_source(src: str, name: str, env: dict[str, object]) -> Callable[..., Any]:
+def compile_source(src: str, name: str, env: dict[str, object], fold: bool = True
+                   ) -> Callable[..., Any]:
     """Compile generated source defining ``name``, its float tokens replaced by the exact
-    floats; returns the function. ``env`` holds the helpers it calls."""
-    tree = ast.fix_missing_locations(_Constants().visit(ast.parse(src)))
+    floats; returns the function. ``env`` holds the helpers it calls. With ``fold`` off the
+    tokens stay names, each bound in ``env`` to its exact float (a global load where it is
+    used, instead of a constant): for source with few tokens, where the syntax-tree pass would
+    cost more than the compile (a 230-line step function: 14 ms against 3.4 ms)."""
+    code: Any
+    if fold:
+        code = ast.fix_missing_locations(_Constants().visit(ast.parse(src)))
+    else:
+        env.update({f"_k_{h}": _value(h) for h in set(_TOKEN.findall(src))})
+        code = src
     # runs only source generated in this package (kept on the result for reading and tests)
-    exec(compile(tree, f"<armik generated {name}>", "exec"), env)
+    exec(compile(code, f"<armik generated {name}>", "exec"), env)
     return env[name]  # type: ignore[return-value]
 
 

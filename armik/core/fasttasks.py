@@ -59,8 +59,8 @@ class Plan:
     tuple: the generated FK of the links involved, the compact columns (the q entries the tasks
     move), per link its chain as (kind, child, qi, axis code, axis, compact column)."""
 
-    __slots__ = ("balls", "chains", "colinfo", "direction", "fk", "masked", "n_links", "nc",
-                 "qcols", "r_array", "rows", "scaled")
+    __slots__ = ("balls", "chains", "colinfo", "direction", "fk", "key", "masked", "n_links",
+                 "nc", "qcols", "r_array", "rows", "scaled")
 
     def __init__(self, model: Model, key: tuple[tuple[int, int], ...]) -> None:
         lis = sorted({li for _k, li in key if li >= 0})
@@ -95,10 +95,20 @@ class Plan:
         self.rows = sum(taskgen.ROWS[k] for k, _li in key if k != _POSTURE)
         self.direction = None if every else taskgen.compile_direction(self.chains, key,
                                                                       self.nc, r)
-        self.masked = None if self.direction is None else (
-            taskgen.compile_direction(self.chains, key, self.nc, r, True, False),
-            taskgen.compile_direction(self.chains, key, self.nc, r, True, True)
-            if self.nc > self.rows + 1 else None)
+        self.key = key
+        self.masked: list[Any] = [None, None]  # compiled on a first limit hit (resolver)
+
+
+    def resolver(self, free: int) -> Any:
+        """The generated re-solve with columns locked for ``free`` columns left: the m x m form
+        while more than m are free, else the n x n one (compiled on first use)."""
+        small = self.rows < free
+        fn = self.masked[small]
+        if fn is None:
+            r = self.r_array.tolist() if self.scaled else None
+            fn = self.masked[small] = taskgen.compile_direction(self.chains, self.key, self.nc,
+                                                                r, True, small)
+        return fn
 
 
 def plan(model: Model, key: tuple[tuple[int, int], ...],
@@ -443,7 +453,7 @@ class FastTaskProblem:
         q = ev.q
         info = pl.colinfo
         rows: list[list[float]] = []
-        fused = J is None and pl.direction is not None and pl.masked is not None
+        fused = J is None and pl.direction is not None
         if fused:
             gains = self._gains(ev)
             raw, rows = pl.direction(ev.Rs, ev.ps, gains, self.sw, ev.e, lam)  # type: ignore[misc]
@@ -470,8 +480,8 @@ class FastTaskProblem:
                     res = res - J[:, c] * f  # type: ignore[index]
             if fused:
                 keep = [0.0 if c in fixed else 1.0 for c in range(pl.nc)]
-                solve = pl.masked[pl.rows < pl.nc - len(fixed)]  # type: ignore[index]
-                raw = solve(ev.Rs, ev.ps, gains, self.sw, res, lam, keep)[0]  # type: ignore[misc]
+                solve = pl.resolver(pl.nc - len(fixed))
+                raw = solve(ev.Rs, ev.ps, gains, self.sw, res, lam, keep)[0]
             else:
                 raw = self._direction(J, res, lam,  # type: ignore[arg-type]
                                       [c for c in range(pl.nc) if c not in fixed])

@@ -218,4 +218,4 @@ def compile_direction(chains: Mapping[int, Chain], tasks: Sequence[tuple[int, in
     src = direction_source(chains, tasks, nc, scale, masked, small)
     if src is None:
         return None
-    return codegen.compile_source(src, "direction", {"_sqrt": K._sqrt})
+    return codegen.compile_source(src, "direction", {"_sqrt": K._sqrt}, fold=False)

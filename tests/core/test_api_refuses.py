@@ -153,8 +153,9 @@ def test_a_model_at_the_edge_of_overflow_gives_errors_not_nan():
 
 @given(st.floats(allow_nan=True, allow_infinity=True))
 def test_codegen_float_tokens_are_bit_exact_for_every_float(v):
-    fn = codegen.compile_source(f"def f():\n    return {codegen.num(v)}\n", "f", {})
-    assert struct.pack(">d", fn()) == struct.pack(">d", v)
+    for fold in (True, False):  # a constant of the syntax tree, or a name bound to the float
+        fn = codegen.compile_source(f"def f():\n    return {codegen.num(v)}\n", "f", {}, fold)
+        assert struct.pack(">d", fn()) == struct.pack(">d", v)
     assert codegen.readable(codegen.num(v)) == repr(v)
 
 

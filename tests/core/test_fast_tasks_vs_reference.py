@@ -126,7 +126,7 @@ def test_generated_direction_equals_the_reference_direction(model, data):
     keep = [0.0 if lk else 1.0 for lk in locked]
     res = (np.array(sev.e) + rng.normal(size=len(sev.e)) * 0.01).tolist()
     free = [c for c, lk in zip(cols, locked) if not lk]
-    solve = pl.masked[pl.rows < len(free)]
+    solve = pl.resolver(len(free))
     got = solve(fev.Rs, fev.ps, fast._gains(fev), fast.sw, res, lam, keep)[0]
     want = ref.direction(J, np.array(res), lam, model.stiffness, free)
     np.testing.assert_allclose(got, want[cols], rtol=0,
