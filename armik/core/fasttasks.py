@@ -3,12 +3,13 @@
 :mod:`armik.core.reference` defines FK, every task's error and Jacobian and the damped
 least-squares step with its active set; :class:`armik.core.taskproblem.TaskProblem` runs that
 definition in numpy. This module computes the same numbers with the generated forward kinematics
-(:mod:`armik.core.codegen`) and per-column float arithmetic, and solves the small systems of a
-step in numpy products and the written-out Cholesky of :mod:`armik.core.linsolve` (up to
-``FULL_MAX`` unknowns in the smaller form; numpy's solve beyond). Measured on a 6x7 Jacobian:
-a plain-float normal matrix costs twice the numpy product, and ``numpy.linalg.solve`` costs
-twice the written-out Cholesky. Tests hold it equal to the reference to 1e-12 on
-hypothesis-generated trees and task mixes (tests/core/test_fast_tasks_vs_reference.py).
+(:mod:`armik.core.codegen`) and per-column float arithmetic. A mix without a Posture on
+revolute and prismatic chains solves its step in code generated for its plan
+(:mod:`armik.core.taskgen`: rows, normal equations and Cholesky written out, full pose 25-30 %
+faster than the numpy products); any other mix in numpy products and the written-out Cholesky of
+:mod:`armik.core.linsolve` (up to ``FULL_MAX`` unknowns in the smaller form; numpy's solve
+beyond). Tests hold both equal to the reference to 1e-12 on hypothesis-generated trees and task
+mixes (tests/core/test_fast_tasks_vs_reference.py).
 
 Only the built-in task types on joint kinds listed in :data:`KINDS` (every movable kind,
 the free root included) take this path;
@@ -24,13 +25,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from armik.core import codegen
+from armik.core import codegen, taskgen
 from armik.core import kernel as K
 from armik.core.limits import TWO_PI, clamp_step, speed_caps
 from armik.core.linsolve import FULL_MAX, solve_spd_full
 from armik.core.pins import Pin
-from armik.core.so3 import quat9, rotvec3
+from armik.core.so3 import jr_inv9, log9
 from armik.core.solver import solver_for
+from armik.core.taskgen import aim_gain
 from armik.core.tasks import Aim, Orient, Posture
 from armik.core.tree import Model
 from armik.errors import IKError, UnknownNameError
@@ -50,59 +52,6 @@ def supports(model: Model, tasks: Sequence[object]) -> bool:
     return all(r[0] in KINDS for chain in model._anc_movable for r in chain)
 
 
-# ---------------------------------------------------------------------------- float SO(3)
-
-def log9(m: K.R9) -> K.P3:
-    """Principal rotation vector [rad] of a row-major rotation: :func:`armik.core.so3.quat9`
-    then :func:`armik.core.so3.rotvec3`, the operations of :func:`armik.core.so3.log_so3`."""
-    return rotvec3(*quat9(*m))
-
-
-def jr_inv9(x: float, y: float, z: float) -> K.R9:
-    """``J_r(phi)^-1 = I + [phi]x / 2 + c [phi]x^2`` (as :func:`armik.core.so3.
-    right_jacobian_inverse_so3`), row-major."""
-    t2 = x * x + y * y + z * z
-    if t2 < 1e-4:
-        c = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
-    else:
-        t = math.sqrt(t2)
-        c = 1.0 / t2 - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
-    # [phi]x^2 = phi phi^T - t2 I
-    return (1.0 + c * (x * x - t2), -0.5 * z + c * x * y, 0.5 * y + c * x * z,
-            0.5 * z + c * x * y, 1.0 + c * (y * y - t2), -0.5 * x + c * y * z,
-            -0.5 * y + c * x * z, 0.5 * x + c * y * z, 1.0 + c * (z * z - t2))
-
-
-def _aim_gain(u: K.P3, d: K.P3, b1: K.P3, b2: K.P3) -> tuple[K.P3, K.P3]:
-    """The 2x3 matrix G with the Aim rows ``G @ J_w`` (as :meth:`armik.core.tasks.Aim.jacobian`)."""
-    ux, uy, uz = u
-    dx, dy, dz = d
-    wx, wy, wz = uy * dz - uz * dy, uz * dx - ux * dz, ux * dy - uy * dx
-    s = math.sqrt(wx * wx + wy * wy + wz * wz)
-    c = ux * dx + uy * dy + uz * dz
-    # A = -c I + u d^T (d(u x d) = A omega)
-    A = (-c + ux * dx, ux * dy, ux * dz, uy * dx, -c + uy * dy, uy * dz,
-         uz * dx, uz * dy, -c + uz * dz)
-    M: tuple[float, ...]
-    if s < 1e-9:
-        if c < 0.0:
-            return b1, b2  # opposite: B
-        M = A  # aligned: -B A
-    else:
-        th = math.atan2(s, c)
-        nx, ny, nz = wx / s, wy / s, wz / s
-        na = (nx * A[0] + ny * A[3] + nz * A[6], nx * A[1] + ny * A[4] + nz * A[7],
-              nx * A[2] + ny * A[5] + nz * A[8])
-        v = (c * na[0] - s * wx, c * na[1] - s * wy, c * na[2] - s * wz)
-        f = th / s
-        n3 = (nx, ny, nz)
-        M = tuple(n3[i] * v[j] + f * (A[3 * i + j] - n3[i] * na[j])
-                  for i in range(3) for j in range(3))
-    g = tuple(-(b[0] * M[j] + b[1] * M[3 + j] + b[2] * M[6 + j])
-              for b in (b1, b2) for j in range(3))
-    return (g[0], g[1], g[2]), (g[3], g[4], g[5])
-
-
 # ---------------------------------------------------------------------------- the plan
 
 class Plan:
@@ -110,8 +59,8 @@ class Plan:
     tuple: the generated FK of the links involved, the compact columns (the q entries the tasks
     move), per link its chain as (kind, child, qi, axis code, axis, compact column)."""
 
-    __slots__ = ("balls", "chains", "colinfo", "fk", "n_links", "nc", "qcols", "r_array",
-                 "scaled")
+    __slots__ = ("balls", "chains", "colinfo", "direction", "fk", "key", "masked", "n_links",
+                 "nc", "qcols", "r_array", "rows", "scaled")
 
     def __init__(self, model: Model, key: tuple[tuple[int, int], ...]) -> None:
         lis = sorted({li for _k, li in key if li >= 0})
@@ -139,6 +88,27 @@ class Plan:
         stiff = model.stiffness
         self.r_array = 1.0 / np.sqrt(stiff[qcols])
         self.scaled = not model.uniform_stiffness
+        # a step's solves as generated code (armik.core.taskgen), where it applies: the first,
+        # and the active set's re-solves with columns locked (in the n x n form, and in the
+        # m x m one while more than m columns are free)
+        r = self.r_array.tolist() if self.scaled else None
+        self.rows = sum(taskgen.ROWS[k] for k, _li in key if k != _POSTURE)
+        self.direction = None if every else taskgen.compile_direction(self.chains, key,
+                                                                      self.nc, r)
+        self.key = key
+        self.masked: list[Any] = [None, None]  # compiled on a first limit hit (resolver)
+
+
+    def resolver(self, free: int) -> Any:
+        """The generated re-solve with columns locked for ``free`` columns left: the m x m form
+        while more than m are free, else the n x n one (compiled on first use)."""
+        small = self.rows < free
+        fn = self.masked[small]
+        if fn is None:
+            r = self.r_array.tolist() if self.scaled else None
+            fn = self.masked[small] = taskgen.compile_direction(self.chains, self.key, self.nc,
+                                                                r, True, small)
+        return fn
 
 
 def plan(model: Model, key: tuple[tuple[int, int], ...],
@@ -297,7 +267,27 @@ class FastTaskProblem:
         E = sum(map(float.__mul__, e, e))
         return FastEval(q, Rs, ps, e, extra, E, E_t, err2)
 
-    def columns(self, ev: FastEval) -> F64:
+    def columns(self, ev: FastEval) -> F64 | None:
+        """What :meth:`step` takes: the stacked Jacobian (:meth:`jacobian`), or None when the
+        plan's generated direction forms it in the step itself."""
+        return None if self.plan.direction is not None else self.jacobian(ev)
+
+    def _gains(self, ev: FastEval) -> list[Any]:
+        """Per task what the generated direction needs: a Pin's world point, the gain G of an
+        Orient (``J_r^-1`` of its error) or an Aim (2x3), flattened."""
+        out: list[Any] = []
+        for spec, ex in zip(self.specs, ev.extra):
+            kind = spec[0]
+            if kind == _PIN:
+                out.append(ex)
+            elif kind == _ORIENT:
+                out.append(jr_inv9(*ex))
+            else:
+                g1, g2 = aim_gain(ex, spec[4], spec[5], spec[6])
+                out.append(g1 + g2)
+        return out
+
+    def jacobian(self, ev: FastEval) -> F64:
         """The stacked Jacobian (rows times sqrt(weight)) over the plan's compact columns."""
         if ev.J is not None:
             return ev.J
@@ -343,7 +333,7 @@ class FastTaskProblem:
                         r2[c] = sw * (g20 * a0 + g21 * a1 + g22 * a2)
                 rows += (r0, r1, r2)
                 continue
-            (g00, g01, g02), (g10, g11, g12) = _aim_gain(ex, spec[4], spec[5], spec[6])
+            (g00, g01, g02), (g10, g11, g12) = aim_gain(ex, spec[4], spec[5], spec[6])
             r0, r1 = [0.0] * nc, [0.0] * nc
             for c, kd, a, _o in axes:
                 if kd != K.K_PRISMATIC:
@@ -455,28 +445,47 @@ class FastTaskProblem:
     def _clamp(self, dq: list[float], max_step: float) -> list[float]:
         return clamp_step(dq, max_step, self.caps)
 
-    def step(self, ev: FastEval, J: F64, lam: float, max_step: float) -> list[float]:
+    def step(self, ev: FastEval, J: F64 | None, lam: float, max_step: float) -> list[float]:
         """The next q (a new list) from ``ev``: :func:`armik.core.reference.step` (damped
-        direction, step clamp, the limits as an active set, wraps, ball shortening)."""
+        direction, step clamp, the limits as an active set, wraps, ball shortening). ``J`` is
+        what :meth:`columns` gave: None for the plan's generated first solve."""
         pl = self.plan
         q = ev.q
         info = pl.colinfo
-        e = np.array(ev.e)
-        dq = self._clamp(self._direction(J, e, lam, None), max_step)
+        rows: list[list[float]] = []
+        fused = J is None and pl.direction is not None
+        if fused:
+            gains = self._gains(ev)
+            raw, rows = pl.direction(ev.Rs, ev.ps, gains, self.sw, ev.e, lam)  # type: ignore[misc]
+        else:
+            J = self.jacobian(ev) if J is None else J
+            raw = self._direction(J, np.array(ev.e), lam, None)
+        dq = self._clamp(raw, max_step)
         fixed: dict[int, float] = {}
-        res = e
+        res: Any = None
         for _round in range(4):
             hit = [(c, lo, hi) for c, qi, lo, hi, wr, _b in info
                    if not wr and c not in fixed and not lo <= q[qi] + dq[c] <= hi]
             if not hit:
                 break
+            if res is None:
+                res = ev.e[:] if fused else np.array(ev.e)
             for c, lo, hi in hit:
                 qi = pl.qcols[c]
                 f = fixed[c] = (lo if q[qi] + dq[c] < lo else hi) - q[qi]
-                res = res - J[:, c] * f
-            dq = self._clamp(self._direction(J, res, lam,
-                                             [c for c in range(pl.nc) if c not in fixed]),
-                             max_step)
+                if fused:
+                    for i, row in enumerate(rows):
+                        res[i] -= row[c] * f
+                else:
+                    res = res - J[:, c] * f  # type: ignore[index]
+            if fused:
+                keep = [0.0 if c in fixed else 1.0 for c in range(pl.nc)]
+                solve = pl.resolver(pl.nc - len(fixed))
+                raw = solve(ev.Rs, ev.ps, gains, self.sw, res, lam, keep)[0]
+            else:
+                raw = self._direction(J, res, lam,  # type: ignore[arg-type]
+                                      [c for c in range(pl.nc) if c not in fixed])
+            dq = self._clamp(raw, max_step)
         qn = q[:]
         for c, qi, lo, hi, wr, base in info:
             v = q[qi] + fixed.get(c, dq[c]) if fixed else q[qi] + dq[c]
