@@ -103,6 +103,10 @@ def pty_transfer_s(samples: int = 30, budget_s: float = 0.02) -> tuple[float, fl
         os.close(slave)
 
 
+#: How long bytes one end of a pty wrote may take to reach the other before they count as
+#: dropped rather than in flight [s] (see PtyServer.owes_reply).
+IN_FLIGHT_S = 2.0
+
 #: The pty servers of this process, by slave path, while they serve (see :func:`serving`).
 _SERVING: weakref.WeakValueDictionary[str, PtyServer] = weakref.WeakValueDictionary()
 
@@ -160,6 +164,7 @@ class PtyServer:
         self.bytes_out = 0
         self._client_out = 0
         self._client_in = 0
+        self._moved_at = -math.inf  # time.monotonic() of the last byte either end reported
 
     def client_baud(self) -> int:
         """The baud rate the client configured on the port (termios output speed)."""
@@ -205,6 +210,7 @@ class PtyServer:
     def client_wrote(self, n: int) -> None:
         """A client of this process wrote ``n`` bytes to the slave (for :meth:`owes_reply`)."""
         self._client_out += n
+        self._moved_at = time.monotonic()
 
     def client_took(self, n: int) -> None:
         """A client of this process read ``n`` bytes from the slave."""
@@ -228,7 +234,10 @@ class PtyServer:
         thread = self._thread
         if self._master < 0 or self._stop.is_set() or thread is None or not thread.is_alive():
             return False
-        if self._client_out > self.bytes_in or self.bytes_out > self._client_in:
+        # bytes in flight: the kernel's queue is late by milliseconds, not seconds (bytes that a
+        # client dropped without saying so would otherwise be owed for ever)
+        if (self._client_out > self.bytes_in or self.bytes_out > self._client_in) \
+                and time.monotonic() - self._moved_at < IN_FLIGHT_S:
             return True
         if time.monotonic() >= self._owed:
             return True
@@ -313,6 +322,7 @@ class PtyServer:
                 try:
                     data = os.read(self._master, 4096)
                     self.bytes_in += len(data)
+                    self._moved_at = time.monotonic()
                 except OSError:
                     self._owed = math.inf
                     time.sleep(0.001)
@@ -360,6 +370,7 @@ class PtyServer:
                 raise
             view = view[n:]
             self.bytes_out += n
+            self._moved_at = time.monotonic()
 
 
 LATENCY_TIMER = 16  # ms, as in the SDK's port_handler

@@ -7,10 +7,11 @@ from __future__ import annotations
 import errno
 import os
 import time
+from pathlib import Path
 
 import pytest
 
-from armik.hardware.port import LATE_READ_MS, ExclusivePort
+from armik.hardware.port import LATE_READ_MS, SIM_TIMEOUT_MS, ExclusivePort, simulated
 from sim.bus import SimBus
 from sim.servo import SimServo
 from sim.transport import PtyServer, serving
@@ -124,3 +125,47 @@ def test_stop_unplugs_at_once_even_while_the_serving_thread_is_busy():
     finally:
         server.stop()
         port.closePort()
+
+
+def test_a_simulated_bus_this_program_started_gets_a_longer_reply_timeout(pty_pair):
+    _master, port = pty_pair
+    port.setPacketTimeout(14)
+    sdk_ms = port.packet_timeout  # the SDK's own: 2 x 16 ms latency timer + bytes + 2
+    assert 30 < sdk_ms < 40
+    simulated(port.port_name)
+    try:
+        port.setPacketTimeout(14)
+        assert port.packet_timeout == SIM_TIMEOUT_MS
+        port.timeout_override_ms = 3.0  # a scan's tight probe still sets its own
+        port.setPacketTimeout(14)
+        assert port.packet_timeout == 3.0
+        port.timeout_override_ms = None
+    finally:
+        simulated(port.port_name, on=False)
+    port.setPacketTimeout(14)
+    assert port.packet_timeout == sdk_ms
+
+
+def test_sim_process_marks_its_port_simulated_while_it_runs():
+    from armik.hardware import port as port_module
+    from armik.hardware.simproc import SimProcess
+
+    hw = Path(__file__).resolve().parents[2] / "armik" / "data" / "hardware" / "planar3.toml"
+    with SimProcess(hw) as path:
+        assert path in port_module._SIMULATED
+    assert path not in port_module._SIMULATED
+
+
+def test_bytes_dropped_without_a_word_are_not_owed_for_ever(monkeypatch):
+    from sim import transport
+
+    monkeypatch.setattr(transport, "IN_FLIGHT_S", 0.05)
+    server = PtyServer(_bus())
+    server.start()
+    try:
+        server.client_wrote(10)  # bytes that never arrive (a client that says it wrote them)
+        assert server.owes_reply() is True  # in flight, for now
+        time.sleep(0.1)
+        assert server.owes_reply() is False  # long past any pty delay: not the sim's fault
+    finally:
+        server.stop()
