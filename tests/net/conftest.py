@@ -29,7 +29,10 @@ def free_port() -> int:
 
 
 def env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
+    # faulthandler: a crash in native code (Zenoh's threads, GL at exit: one windowed
+    # `mirror --remote` exited on SIGSEGV once under load, unexplained) prints every
+    # thread's Python stack to the stderr the test shows
+    return {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1"}
 
 
 class Proc:
