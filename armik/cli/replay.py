@@ -137,7 +137,7 @@ def play(prep: Prepared, *, port: str | None = None, loops: int = 1, return_home
         with sigterm_as_interrupt():
             return play_remote(prep, remote, name=remote_name, config=remote_config,
                                loops=loops, return_home=return_home, hold=hold, status=out,
-                               stop=stop, on_pose=on_pose, on_link=on_link)
+                               stop=stop, on_pose=on_pose, on_link=on_link, on_plan=on_plan)
     clip, model, cfg = prep.clip, prep.model, prep.cfg
     with sigterm_as_interrupt(), bus_port(cfg, port) as chosen:
         with Arm(cfg, prep.catalog, port=chosen, hold=hold, retries=retries) as arm, \

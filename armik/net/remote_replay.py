@@ -47,9 +47,12 @@ def play_remote(prep: Any, endpoint: str, *, name: str | None = None, config: An
                 status: TextIO, stop: threading.Event | None = None,
                 on_pose: Callable[[np.ndarray], None] | None = None,
                 on_link: Callable[[Any], None] | None = None,
+                on_plan: Callable[[Any], None] | None = None,
                 clock: Callable[[], float] = time.monotonic) -> ReplayRecord:
     """Play ``prep`` (a :class:`armik.cli.replay.Prepared`) on the arm served at
-    ``endpoint``; returns what was sent. Torque goes off at the end unless ``hold``."""
+    ``endpoint``; returns what was sent. Torque goes off at the end unless ``hold``.
+    ``on_plan(plan)`` sees the plan before the trajectory is sent (the view times the clip's
+    props by it), as in a local replay."""
     from armik.anim.replay import plan_replay
 
     remote = RemoteArm(endpoint, name=name, config=config, clock=clock)
@@ -79,6 +82,8 @@ def play_remote(prep: Any, endpoint: str, *, name: str | None = None, config: An
         q_now[q_index] = present
         home = prep.model.rest_pose() if return_home else None
         plan = plan_replay(clip, q_now, prep.limits.velocity, loops=loops, home=home)
+        if on_plan is not None:
+            on_plan(plan)
         times, Q = sample_plan(plan, q_index, remote.period)
         traj_id = secrets.randbelow(2**32 - 1) + 1
         rec = ReplayRecord(plan)

@@ -89,6 +89,24 @@ def test_remote_replay_plays_the_clip_through_the_server(planar_cfg, serve, clip
         wait_for(lambda: not any(torque(bus)), 30, "torque off after the replay")
 
 
+def test_a_remote_replay_hands_its_plan_to_the_view_before_sending(planar_cfg, serve, clip_file):
+    """As a local replay: the view times the clip's props by the plan (`replay --remote --view`
+    of desk_arm_pick_place used to leave the block where it stood)."""
+    import io
+
+    from armik.cli.replay import play, prepare
+
+    bus = sim_for(planar_cfg)
+    with served(serve(bus)) as (_, ep):
+        plans: list[object] = []
+        rec = play(prepare(clip_file, "planar3"), remote=ep, on_plan=plans.append,
+                   status=io.StringIO())
+        assert len(plans) == 1 and plans[0] is rec.plan
+        assert "clip" in [s.label for s in rec.plan.segments]
+        # and the replay it timed is the one that played: the servos end at the last key
+        assert near(goals(bus), [tick(10), tick(-10), tick(20)]), goals(bus)
+
+
 def test_a_client_killed_mid_stream_makes_the_arm_hold_then_torque_off(planar_cfg, serve):
     bus = sim_for(planar_cfg)
     with served(serve(bus), "--deadline", "0.5", "--watchdog", "2") as (srv, ep):
