@@ -339,23 +339,39 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
             print("recording: move the arm by hand (torque is off); Ctrl-C ends"
                   + (f", or after {seconds:g} s" if seconds else ""), file=out, flush=True)
             t0 = next_t = clock()
+
+            def take() -> None:  # the latest pose at the time it was read (stream clock), once
+                stamped = stream.present_stamped()
+                if stamped is not None and (not times or stamped[0] > times[-1]):
+                    q = base.copy()
+                    q[q_index] = stamped[1]
+                    times.append(stamped[0])
+                    poses.append(q)
+
             try:
                 while seconds is None or clock() - t0 < seconds:
                     if stop is not None and stop.is_set():
                         break
                     if stream.state is StreamState.STOPPED:
                         raise BusError(stream.message)
-                    stamped = stream.present_stamped()
-                    # each pose at the time it was read (the stream's clock), once
-                    if stamped is not None and (not times or stamped[0] > times[-1]):
-                        q = base.copy()
-                        q[q_index] = stamped[1]
-                        times.append(stamped[0])
-                        poses.append(q)
+                    take()
                     next_t += period
                     sleep(max(0.0, next_t - clock()))
             except KeyboardInterrupt:
                 pass  # Ctrl-C ends the recording; what was read is kept
+            # it ends where the arm stands at the stop: one more pose, read after it (a busy
+            # host's stream may be cycles late; at most 1 s is waited for it)
+            end = stream.clock()
+            deadline = time.monotonic() + 1.0
+            try:
+                while time.monotonic() < deadline and stream.state is not StreamState.STOPPED:
+                    stamped = stream.present_stamped()
+                    if stamped is not None and stamped[0] > end:
+                        break
+                    time.sleep(period / 4)
+            except KeyboardInterrupt:
+                pass  # a second Ctrl-C: save what was read now
+            take()
     if len(times) < 2:
         raise ArmikError("nothing recorded: no pose was read from the servos")
     T, Q = np.array(times) - times[0], np.array(poses)

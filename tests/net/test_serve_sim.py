@@ -34,6 +34,12 @@ def goals(bus) -> list[int]:
     return [bus.servo(i).read_register("Goal Position") for i in IDS]
 
 
+def goal_history(bus, sid: int) -> list[int]:
+    """Every Goal Position the sim took for servo ``sid``, oldest first."""
+    return [e.value for e in list(bus.log) if e.servo_id == sid and e.address == 116
+            and e.name in ("SYNC_WRITE", "WRITE")]
+
+
 def torque(bus) -> list[bool]:
     return [bus.servo(i).torque_on for i in IDS]
 
@@ -85,7 +91,13 @@ def test_remote_replay_plays_the_clip_through_the_server(planar_cfg, serve, clip
         # got to -30 depends on how starved the stream was: its gate trims late cycles), and the
         # server reported the end only once the last key was the servos' goal
         assert min(seen) <= tick(-20), min(seen)
-        assert near(goals(bus), [tick(10), tick(-10), tick(20)]), goals(bus)
+        # and back to the last key: it became each servo's goal (the register itself may then
+        # hold where the arm stands: torque off and the lease let go while a loaded host's
+        # servo still trails its goal by a few ticks)
+        for sid, extreme, last in ((1, max, tick(10)), (2, min, tick(-10)), (3, max, tick(20))):
+            h = goal_history(bus, sid)
+            after = h[h.index(extreme(h)):]
+            assert any(abs(v - last) <= 1 for v in after), (sid, after[-5:])
         wait_for(lambda: not any(torque(bus)), 30, "torque off after the replay")
 
 
