@@ -236,7 +236,9 @@ def test_a_fired_watchdog_is_rearmed_and_goals_resume(desk):
         link.send(q)
         return bus.servo(12).read_register("Goal Position") == want
 
-    wait_for(reached, 5.0, "goals to reach the re-armed servo")
+    # generous: on a loaded host the in-process sim's own stalls can trip the watchdog again
+    # (seen: twice more, on every servo), and each re-arm starts the soft start over
+    wait_for(reached, 30.0, "goals to reach the re-armed servo")
     assert stream.state is StreamState.RUNNING
 
 
