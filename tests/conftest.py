@@ -245,6 +245,18 @@ def _timeouts_in_bus_time() -> None:
     # can tell bytes still in the kernel's pty queue (see PtyServer.owes_reply).
     for cls in (PortHandler, ExclusivePort):
         _count_bytes(cls, serving)
+
+    # A pty gets armik's longer reply timeout (is_pty), for a sim whose process may not be
+    # scheduled; a pty served by this process keeps the SDK's own, exact, timeout: the wait
+    # above covers it, and the fault tests' silent servos time out as fast as on a wire.
+    sdk_set = ExclusivePort.setPacketTimeout
+
+    def setPacketTimeout(self: ExclusivePort, packet_length: int) -> None:  # noqa: N802
+        sdk_set(self, packet_length)
+        if self.timeout_override_ms is None and serving(self.port_name) is not None:
+            PortHandler.setPacketTimeout(self, packet_length)
+
+    ExclusivePort.setPacketTimeout = setPacketTimeout  # type: ignore[method-assign]
     PortHandler.isPacketTimeout = isPacketTimeout
 
 

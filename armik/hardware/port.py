@@ -34,22 +34,24 @@ from armik.errors import PortError
 SPIN_S = 0.0003
 #: How long past its timeout a reply whose bytes have arrived is still read [ms].
 LATE_READ_MS = 1000.0
-#: The shortest reply timeout on a simulated bus this program started [ms] (see simulated()).
-SIM_TIMEOUT_MS = 250.0
+#: The shortest reply timeout on a pseudo-terminal [ms] (see :func:`is_pty`).
+PTY_TIMEOUT_MS = 250.0
+#: Linux's major device numbers of pseudo-terminal slaves (Unix98 ptys).
+_PTY_MAJORS = range(136, 144)
 
-_SIMULATED: set[str] = set()
 
-
-def simulated(port: str, on: bool = True) -> None:
-    """Mark ``port`` as a simulated bus this program started (``on=False`` unmarks it): its
-    replies get at least :data:`SIM_TIMEOUT_MS`. A sim is a process like any other: on a busy
-    host it can be descheduled for longer than the SDK's ~34 ms, and a servo it would have
-    answered for was then reported silent (``armik demo`` beside two CPU hogs: "servo 12 did
-    not answer (writing Profile Acceleration)"). A real servo keeps the SDK's timeout."""
-    if on:
-        _SIMULATED.add(port)
-    else:
-        _SIMULATED.discard(port)
+def is_pty(fd: int) -> bool:
+    """Whether ``fd`` is a pseudo-terminal: never a wire to a servo, but a simulated bus
+    (``armik sim``, ``python3 -m sim``) or a serial port forwarded by a program (socat,
+    ser2net). Its replies get at least :data:`PTY_TIMEOUT_MS`: the program at the other end is
+    a process like any other, which a busy computer can leave unscheduled for longer than the
+    SDK's ~34 ms, and a servo it would have answered for was then reported silent (``armik
+    demo`` beside two CPU hogs: "servo 12 did not answer (writing Profile Acceleration)"). A
+    USB adapter keeps the SDK's timeout."""
+    try:
+        return os.major(os.fstat(fd).st_rdev) in _PTY_MAJORS and os.isatty(fd)
+    except OSError:
+        return False
 
 
 class ExclusivePort(PortHandler):  # type: ignore[misc]
@@ -63,6 +65,7 @@ class ExclusivePort(PortHandler):  # type: ignore[misc]
     ser: Any  # set by the SDK's PortHandler: None, then the serial.Serial setupPort opens
     is_open: bool
     packet_timeout: float  # set by the SDK's PortHandler: the reply timeout [ms]
+    pty = False  # the open port is a pseudo-terminal (see is_pty)
     overheard: bytearray | None = None
     discarded = 0  # bytes that were waiting when a packet was sent: replies nobody waited for
     _empty_reads = 0
@@ -158,12 +161,12 @@ class ExclusivePort(PortHandler):  # type: ignore[misc]
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - PortHandler's name; the SDK calls it
         """Start the reply timeout for a packet of ``packet_length`` bytes: the SDK's own
-        length-based timeout (at least :data:`SIM_TIMEOUT_MS` on a simulated bus this program
-        started), or ``timeout_override_ms`` [ms] when a scan set one."""
+        length-based timeout (at least :data:`PTY_TIMEOUT_MS` on a pseudo-terminal: see
+        :func:`is_pty`), or ``timeout_override_ms`` [ms] when a scan set one."""
         if self.timeout_override_ms is None:
             super().setPacketTimeout(packet_length)
-            if self.port_name in _SIMULATED:
-                self.packet_timeout = max(float(self.packet_timeout), SIM_TIMEOUT_MS)
+            if self.pty:
+                self.packet_timeout = max(float(self.packet_timeout), PTY_TIMEOUT_MS)
         else:
             self.setPacketTimeoutMillis(self.timeout_override_ms)
 
@@ -181,6 +184,7 @@ class ExclusivePort(PortHandler):  # type: ignore[misc]
             exclusive=True,
         )
         self.is_open = True
+        self.pty = is_pty(self.ser.fd)
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True

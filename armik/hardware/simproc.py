@@ -19,7 +19,6 @@ from types import TracebackType
 from typing import IO
 
 from armik.errors import BusError
-from armik.hardware.port import simulated
 
 
 def sim_root() -> Path:
@@ -91,7 +90,6 @@ class SimProcess:
                 f"{said or line or 'no output'}"
             )
         self.port = line
-        simulated(line)
         # keep reading stdout so a chatty sim never blocks on a full pipe
         self._drainer = threading.Thread(target=self._drain, daemon=True)
         self._drainer.start()
@@ -111,8 +109,6 @@ class SimProcess:
         stderr file are closed. Returns the last line the sim wrote on stderr (empty if none).
         Safe to call twice or before start."""
         proc = self.proc
-        if self.port:
-            simulated(self.port, on=False)
         if proc is not None:
             if proc.poll() is None:
                 proc.terminate()

@@ -309,7 +309,7 @@ def test_sigterm_while_encoding_or_finishing_leaves_no_file(tmp_path, fraction):
         assert fraction == 1.0 and "wrote 30 frames" in stdout, (stdout, lines)
         assert out.read_bytes()[4:8] == b"ftyp"
     else:
-        assert proc.returncode == 130, (proc.returncode, lines)
+        assert proc.returncode == 130, f"exit {proc.returncode}:\n" + "\n".join(lines)
         assert [ln for ln in lines if not ln.startswith("render ")] == ["armik: interrupted"]
         assert "wrote" not in stdout and out.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["snake.mp4"]

@@ -7,11 +7,10 @@ from __future__ import annotations
 import errno
 import os
 import time
-from pathlib import Path
 
 import pytest
 
-from armik.hardware.port import LATE_READ_MS, SIM_TIMEOUT_MS, ExclusivePort, simulated
+from armik.hardware.port import LATE_READ_MS, PTY_TIMEOUT_MS, ExclusivePort, is_pty
 from sim.bus import SimBus
 from sim.servo import SimServo
 from sim.transport import PtyServer, serving
@@ -127,33 +126,31 @@ def test_stop_unplugs_at_once_even_while_the_serving_thread_is_busy():
         port.closePort()
 
 
-def test_a_simulated_bus_this_program_started_gets_a_longer_reply_timeout(pty_pair):
+def test_a_pty_gets_a_longer_reply_timeout_and_a_scan_its_own(pty_pair):
     _master, port = pty_pair
+    assert port.pty
     port.setPacketTimeout(14)
-    sdk_ms = port.packet_timeout  # the SDK's own: 2 x 16 ms latency timer + bytes + 2
-    assert 30 < sdk_ms < 40
-    simulated(port.port_name)
+    assert port.packet_timeout == PTY_TIMEOUT_MS  # the SDK's own is ~34 ms
+    port.timeout_override_ms = 3.0  # a scan's tight probe still sets its own
+    port.setPacketTimeout(14)
+    assert port.packet_timeout == 3.0
+    port.timeout_override_ms = None
+    port.pty = False  # a USB adapter: the SDK's 2 x 16 ms latency timer + the bytes + 2 ms
+    port.setPacketTimeout(14)
+    assert 30 < port.packet_timeout < 40
+
+
+def test_only_a_pseudo_terminal_is_a_pty(tmp_path):
+    master, slave = os.openpty()
+    r, w = os.pipe()
+    f = os.open(tmp_path / "file", os.O_CREAT | os.O_RDWR)
+    null = os.open(os.devnull, os.O_RDONLY)
     try:
-        port.setPacketTimeout(14)
-        assert port.packet_timeout == SIM_TIMEOUT_MS
-        port.timeout_override_ms = 3.0  # a scan's tight probe still sets its own
-        port.setPacketTimeout(14)
-        assert port.packet_timeout == 3.0
-        port.timeout_override_ms = None
+        assert is_pty(slave)
+        assert not is_pty(r) and not is_pty(f) and not is_pty(null)
     finally:
-        simulated(port.port_name, on=False)
-    port.setPacketTimeout(14)
-    assert port.packet_timeout == sdk_ms
-
-
-def test_sim_process_marks_its_port_simulated_while_it_runs():
-    from armik.hardware import port as port_module
-    from armik.hardware.simproc import SimProcess
-
-    hw = Path(__file__).resolve().parents[2] / "armik" / "data" / "hardware" / "planar3.toml"
-    with SimProcess(hw) as path:
-        assert path in port_module._SIMULATED
-    assert path not in port_module._SIMULATED
+        for fd in (master, slave, r, w, f, null):
+            os.close(fd)
 
 
 def test_bytes_dropped_without_a_word_are_not_owed_for_ever(monkeypatch):
