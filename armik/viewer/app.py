@@ -23,6 +23,7 @@ from armik.errors import ArmikError
 from armik.viewer.camera import Camera
 from armik.viewer.extension import ViewerContext
 from armik.viewer.input import (
+    REPEATABLE,
     Action,
     translate,
     translate_pointer,
@@ -251,12 +252,16 @@ class ViewerApp:
             if self.ui.wants_text():
                 return
             k = int(event.key)
-            if k not in self._held:  # a new press; repeats (no KEYUP between) keep its id
+            repeat = k in self._held  # a repeat (no KEYUP between) keeps the press's id
+            if not repeat:
                 self._presses += 1
                 self._held[k] = self._presses
             self.held_key = (k, self._held[k])
             action = translate(event)
-            if action is not None:
+            # a held key repeats what moves in steps; a toggle (Space, T, P, ...) acts once a
+            # press: held, or with its release late on a busy host (X then autorepeats), it
+            # flipped back and forth (IK mode lost; torque on, off, on)
+            if action is not None and (not repeat or action in REPEATABLE):
                 self.dispatch(action)
             return
         p = translate_pointer(event, pygame.key.get_mods() | getattr(event, "mod", 0))

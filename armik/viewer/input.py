@@ -221,6 +221,18 @@ for _binding in KEYMAP:
 del _binding
 
 
+#: The actions a held key repeats (steps of a joint, a selection, the playhead, an undo); every
+#: other action happens once per press, however long the key is held.
+REPEATABLE = frozenset({
+    Action.NEXT_JOINT, Action.PREV_JOINT, Action.JOINT_INC, Action.JOINT_DEC,
+    Action.JOINT_INC_FINE, Action.JOINT_DEC_FINE, Action.UNDO, Action.REDO,
+    Action.DAMPING_UP, Action.DAMPING_DOWN, Action.IK_BUDGET_UP, Action.IK_BUDGET_DOWN,
+    Action.SCRUB_BACK, Action.SCRUB_FORWARD, Action.SCRUB_BACK_COARSE,
+    Action.SCRUB_FORWARD_COARSE, Action.KEY_EARLIER, Action.KEY_LATER, Action.NEXT_KEY,
+    Action.PREV_KEY,
+})
+
+
 def translate(event: pygame.event.Event, mods: int | Mod | None = None) -> Action | None:
     """The :class:`Action` a KEYDOWN event means, or None (other events, unbound keys).
 

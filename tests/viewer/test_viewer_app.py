@@ -435,6 +435,23 @@ def test_a_held_arrow_key_is_one_undo_step(app):
     assert np.allclose(s.q, q0)  # the whole hold: one undo step
 
 
+def test_a_held_toggle_key_acts_once(app):
+    """Space held (or its release late: X autorepeats) toggles FK/IK once, not once per repeat;
+    a held arrow key still steps (above)."""
+    s = app.session
+    mode0 = s.mode
+    for _ in range(4):  # the press and three repeats
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_SPACE, mod=0,
+                                             unicode=" "))
+        frames(app)
+    assert s.mode is not mode0  # toggled once: an even number of toggles would have undone it
+    pygame.event.post(pygame.event.Event(pygame.KEYUP, key=pygame.K_SPACE, mod=0, unicode=" "))
+    frames(app)
+    key(pygame.K_SPACE)  # a new press toggles again
+    frames(app)
+    assert s.mode is mode0
+
+
 def test_view_help_lists_no_servo_keys(app):
     """``armik view`` has no arm: its help overlay lists no T / E / G (the servo keys); the
     keymap still has them for ``armik mirror``, whose arm link makes them apply."""
