@@ -42,6 +42,7 @@ log = logging.getLogger(__name__)
 
 POSITION_MODE = 3
 CONNECT_PATIENCE_S = 1.0  # [s] a servo silent at connect is asked again for this long
+CONNECT_ROUNDS = 3  # ... and at least this many times in all, however long the rounds took
 #: Tolerance [tick] on "present position inside the limits" at connect (about 2 deg).
 START_TOLERANCE = 23
 
@@ -173,7 +174,9 @@ class Arm:
         by_id = {s.id: s for s in self.servos}
         pending = list(by_id)
         deadline = time.monotonic() + CONNECT_PATIENCE_S
+        rounds = 0
         while True:
+            rounds += 1
             for sid in pending:
                 try:
                     number = self.bus.ping(sid)
@@ -182,7 +185,9 @@ class Arm:
                     continue
                 answered.append(sid)
                 self._check_model_number(by_id[sid], number)
-            if not missing or time.monotonic() >= deadline:
+            # rounds too: one silent servo's retries can take the whole second (a pty's replies
+            # get 250 ms each), and then it was named missing without being asked again
+            if not missing or (time.monotonic() >= deadline and rounds >= CONNECT_ROUNDS):
                 break
             # a servo still booting, or a reply lost on a busy host: ask the silent ones again
             time.sleep(0.1)

@@ -154,3 +154,19 @@ def test_a_servo_silent_for_the_first_pings_is_asked_again(desk_cfg, catalog, se
         assert arm.connected
     pings = [e for e in bus.log if e.name == "PING" and e.servo_id == 11]
     assert len(pings) >= 4
+
+
+def test_a_silent_servo_is_asked_again_even_when_its_retries_took_the_whole_patience(
+        desk_cfg, catalog, serve, monkeypatch):
+    # on a pty a silent servo's tries take 250 ms each: the first round alone can outlast
+    # CONNECT_PATIENCE_S. It is still asked CONNECT_ROUNDS times in all.
+    from armik.hardware import arm as arm_module
+    from sim.faults import parse_fault
+
+    monkeypatch.setattr(arm_module, "CONNECT_PATIENCE_S", 0.0)  # the patience is spent at once
+    bus = sim_for(desk_cfg)
+    port = serve(bus)
+    bus.inject(11, parse_fault("11:drop:2")[1])  # lost: the first two rounds' one try each
+    with Arm(desk_cfg, catalog, port=port, retries=0) as arm:
+        assert arm.connected
+    assert len([e for e in bus.log if e.name == "PING" and e.servo_id == 11]) == 3

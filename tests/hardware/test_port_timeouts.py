@@ -88,6 +88,8 @@ def test_the_sim_owes_a_reply_until_the_exchange_is_through_and_not_when_idle():
                 except BlockingIOError:
                     pass
             assert got[:5] == b"\xff\xff\xfd\x00\x01" and got[7] == 0x55  # a status
+            while server.bytes_out < len(got) and time.monotonic() < deadline:
+                time.sleep(0.002)  # the server counts a write once os.write has returned
             assert server.bytes_out == len(got) and server.owes_reply() is True  # not taken yet
             server.client_took(len(got))
             assert server.owes_reply() is False  # through: nothing is owed

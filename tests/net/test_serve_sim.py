@@ -101,22 +101,51 @@ def test_remote_replay_plays_the_clip_through_the_server(planar_cfg, serve, clip
         wait_for(lambda: not any(torque(bus)), 30, "torque off after the replay")
 
 
-def test_a_remote_replay_hands_its_plan_to_the_view_before_sending(planar_cfg, serve, clip_file):
+def test_a_remote_replay_hands_its_plan_to_the_view_before_sending(clip_file, monkeypatch):
     """As a local replay: the view times the clip's props by the plan (`replay --remote --view`
-    of desk_arm_pick_place used to leave the block where it stood)."""
+    of desk_arm_pick_place used to leave the block where it stood). The served arm is a
+    stand-in recording the order of calls: the plan is handed over before the upload."""
     import io
 
     from armik.cli.replay import play, prepare
+    from armik.net import remote_replay
 
-    bus = sim_for(planar_cfg)
-    with served(serve(bus)) as (_, ep):
-        plans: list[object] = []
-        rec = play(prepare(clip_file, "planar3"), remote=ep, on_plan=plans.append,
-                   status=io.StringIO())
-        assert len(plans) == 1 and plans[0] is rec.plan
-        assert "clip" in [s.label for s in rec.plan.segments]
-        # and the replay it timed is the one that played: the servos end at the last key
-        assert near(goals(bus), [tick(10), tick(-10), tick(20)]), goals(bus)
+    calls: list[str] = []
+
+    class Served:  # what play_remote uses of RemoteArm
+        joints = ("j1", "j2", "j3")
+        period = 0.01
+        leased = False
+        endpoint = "tcp/127.0.0.1:1"
+
+        def __init__(self, *a, **kw) -> None:
+            self.traj = 0
+
+        def open(self): return self
+        def close(self, torque_off=True): calls.append("close")
+        def take_lease(self): return ""
+        def wait_present(self): return np.zeros(3)
+        def control(self, what, **kw): return {"ok": True}
+        def wait_torque(self, on, timeout_s): return None
+        def state_age(self): return 0.0
+
+        def upload(self, traj_id, times, q):
+            calls.append("upload")
+            self.traj = traj_id
+            return float(times[-1])
+
+        def state(self):
+            return wire.State(seq=1, t_ns=0, flags=0, stream="running", traj_id=self.traj,
+                              traj_state=wire.TRAJ_DONE, holder="", rate_hz=100.0,
+                              latency_ms=1.0, q=np.zeros(3))
+
+    monkeypatch.setattr(remote_replay, "RemoteArm", Served)
+    plans: list[object] = []
+    rec = play(prepare(clip_file, "planar3"), remote="tcp/127.0.0.1:1",
+               on_plan=lambda p: (plans.append(p), calls.append("plan")), status=io.StringIO())
+    assert calls == ["plan", "upload", "close"]
+    assert len(plans) == 1 and plans[0] is rec.plan
+    assert "clip" in [s.label for s in rec.plan.segments]
 
 
 def test_a_client_killed_mid_stream_makes_the_arm_hold_then_torque_off(planar_cfg, serve):
