@@ -76,7 +76,7 @@ def run_scenario(app, index: int, n_pins: int, frames: int) -> dict[str, np.ndar
     except Exception as err:  # a model that does not load is reported, not fatal
         print(f"  {s.model_names()[index]}: cannot load ({err})")
         return None
-    app._model_changed()
+    app.model_changed()
     if s.mode is not Mode.IK:
         s.toggle_mode()
     for _ in range(3):
