@@ -121,6 +121,10 @@ def test_ik_drag_moves_the_tip_toward_the_cursor(app):
     frames(app)
     s = app.session
     assert s.mode is Mode.IK
+    # each frame iterates until converged or out of budget: an unlimited budget here, so that
+    # what is checked is the iteration, not how many steps a loaded host fits into 4 ms
+    # (beside two hogs the tip was 6 px behind at the drag's last frame, then converged)
+    s.budget_s = math.inf
     tip = s.model.link_names[-1]
     tip_world = s.point_world(tip, (0.0, 0.0, 0.0))
     x, y, _ = app.camera.project(tip_world, app.size)
