@@ -360,9 +360,10 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
             except KeyboardInterrupt:
                 pass  # Ctrl-C ends the recording; what was read is kept
             # it ends where the arm stands at the stop: one more pose, read after it (a busy
-            # host's stream may be cycles late; at most 1 s is waited for it)
+            # host's stream may be cycles late, or riding out a burst of timeouts; at most 3 s
+            # are waited for it)
             end = stream.clock()
-            deadline = time.monotonic() + 1.0
+            deadline = time.monotonic() + 3.0
             try:
                 while time.monotonic() < deadline and stream.state is not StreamState.STOPPED:
                     stamped = stream.present_stamped()
@@ -371,6 +372,8 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
                     time.sleep(period / 4)
             except KeyboardInterrupt:
                 pass  # a second Ctrl-C: save what was read now
+            if stream.state is StreamState.STOPPED:
+                raise BusError(stream.message)  # a lost servo ended it: that is the news
             take()
     if len(times) < 2:
         raise ArmikError("nothing recorded: no pose was read from the servos")
