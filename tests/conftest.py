@@ -208,7 +208,7 @@ def _hypothesis_without_clocks() -> None:
 
 
 #: How much longer than its own timeout the SDK waits for a reply the in-process sim owes [ms].
-PATIENCE_MS = 10_000.0
+PATIENCE_MS = 3_000.0
 
 
 def _timeouts_in_bus_time() -> None:
@@ -221,7 +221,8 @@ def _timeouts_in_bus_time() -> None:
     loaded runs: servo 15 "did not answer" during connect, a stream stopping before its port
     went away). Now, when the SDK's timeout has passed while the server still owes a reply
     (:meth:`sim.transport.PtyServer.owes_reply`: the instruction is unread, or its reply due
-    and unwritten), it waits on, up to :data:`PATIENCE_MS` more. A servo the sim keeps silent,
+    and unwritten), it waits on, up to :data:`PATIENCE_MS` more (bytes that have arrived are
+    the port's own rule, ExclusivePort.isPacketTimeout). A servo the sim keeps silent,
     or a reply it dates after the timeout (late-reply faults), still times out exactly as the
     SDK's would: the sim owes nothing then. Sims in a process of their own and real ports are
     untouched (no server of this process serves them)."""
@@ -235,8 +236,8 @@ def _timeouts_in_bus_time() -> None:
         if waited <= self.packet_timeout:
             return False
         server = serving(self.port_name)
-        if server is not None and waited < self.packet_timeout + PATIENCE_MS and (
-                server.owes_reply() or (self.ser is not None and self.ser.in_waiting)):
+        if server is not None and waited < self.packet_timeout + PATIENCE_MS \
+                and server.owes_reply():
             return False
         self.packet_timeout = 0
         return True
