@@ -78,23 +78,36 @@ def spd_solver_source(n: int, full: bool = False) -> str:
     (``a[i * (i + 1) // 2 + j]`` holds A[i][j], j <= i), or with ``full`` the whole matrix row
     by row (``a[i * n + j]``; the lower triangle is read); ``b`` is the right-hand side."""
     lines = ["def solve(a, b):"]
+    A = [[f"a[{i * n + j if full else i * (i + 1) // 2 + j}]" for j in range(i + 1)]
+         for i in range(n)]
+    x = cholesky_lines(lines, A, [f"b[{i}]" for i in range(n)])
+    lines.append(f"    return [{', '.join(x)}]")
+    return "\n".join(lines) + "\n"
+
+
+def cholesky_lines(lines: list[str], A: list[list[str]], b: list[str], *, forward: str = "y",
+                   out: str = "x") -> list[str]:
+    """Append to ``lines`` the statements solving ``A x = b`` by :func:`solve_spd`'s
+    operations in its order (Cholesky ``l{i}_{j}``, forward substitution into ``forward{i}``,
+    back substitution into ``out{i}``), for generated code; ``A`` is the lower triangle (row i
+    holds i + 1 names or expressions), ``b`` the right-hand side. Returns the names of x. The
+    one writer of this solve for :func:`spd_solver_source` and :mod:`armik.core.taskgen`."""
+    n = len(b)
     for i in range(n):
         for j in range(i + 1):
-            at = i * n + j if full else i * (i + 1) // 2 + j
-            s = f"a[{at}]" + "".join(f" - l{i}_{k} * l{j}_{k}" for k in range(j))
+            s = f"{A[i][j]}" + "".join(f" - l{i}_{k} * l{j}_{k}" for k in range(j))
             if i == j:
                 lines.append(f"    s = {s}")
                 lines.append(f"    l{i}_{i} = _sqrt(s) if s > 1e-300 else 1e-150")
             else:
                 lines.append(f"    l{i}_{j} = ({s}) / l{j}_{j}")
     for i in range(n):
-        s = f"b[{i}]" + "".join(f" - l{i}_{k} * y{k}" for k in range(i))
-        lines.append(f"    y{i} = ({s}) / l{i}_{i}")
+        s = f"{b[i]}" + "".join(f" - l{i}_{k} * {forward}{k}" for k in range(i))
+        lines.append(f"    {forward}{i} = ({s}) / l{i}_{i}")
     for i in range(n - 1, -1, -1):
-        s = f"y{i}" + "".join(f" - l{k}_{i} * x{k}" for k in range(i + 1, n))
-        lines.append(f"    x{i} = ({s}) / l{i}_{i}")
-    lines.append(f"    return [{', '.join(f'x{i}' for i in range(n))}]")
-    return "\n".join(lines) + "\n"
+        s = f"{forward}{i}" + "".join(f" - l{k}_{i} * {out}{k}" for k in range(i + 1, n))
+        lines.append(f"    {out}{i} = ({s}) / l{i}_{i}")
+    return [f"{out}{i}" for i in range(n)]
 
 
 def _compile_spd_solver(n: int, full: bool = False

@@ -26,7 +26,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from armik.core import codegen
+from armik.core import codegen, linsolve
 from armik.core import kernel as K
 from armik.core.kernel import P3
 from armik.core.linsolve import FULL_MAX
@@ -85,24 +85,10 @@ def _axis(lines: list[str], name: str, kind: int, axc: int, a: tuple[float, floa
             f"r[{3 * i + k}] * {codegen.num(a[k])}" for k in range(3)))
 
 
-def _cholesky(lines: list[str], k: int, A: list[list[str]], b: list[str]) -> list[str]:
-    """Lines solving ``A y = b`` (A's lower triangle as names or expressions) by the operations
-    of :func:`armik.core.linsolve.spd_solver_source`; returns the names of y."""
-    for i in range(k):
-        for j in range(i + 1):
-            s = f"{A[i][j]}" + "".join(f" - l{i}_{m} * l{j}_{m}" for m in range(j))
-            if i == j:
-                lines.append(f"    s = {s}")
-                lines.append(f"    l{i}_{i} = _sqrt(s) if s > 1e-300 else 1e-150")
-            else:
-                lines.append(f"    l{i}_{j} = ({s}) / l{j}_{j}")
-    for i in range(k):
-        s = f"{b[i]}" + "".join(f" - l{i}_{m} * u{m}" for m in range(i))
-        lines.append(f"    u{i} = ({s}) / l{i}_{i}")
-    for i in range(k - 1, -1, -1):
-        s = f"u{i}" + "".join(f" - l{m}_{i} * y{m}" for m in range(i + 1, k))
-        lines.append(f"    y{i} = ({s}) / l{i}_{i}")
-    return [f"y{i}" for i in range(k)]
+def _cholesky(lines: list[str], A: list[list[str]], b: list[str]) -> list[str]:
+    """Lines solving ``A y = b`` (A's lower triangle as names or expressions) by
+    :func:`armik.core.linsolve.solve_spd`'s operations; returns the names of y."""
+    return linsolve.cholesky_lines(lines, A, b, forward="u", out="y")
 
 
 def _sum(terms: list[str]) -> str:
@@ -191,7 +177,7 @@ def direction_source(chains: Mapping[int, Chain], tasks: Sequence[tuple[int, int
         A = [[_sum([f"{S[i][c]} * {S[j][c]}" for c in range(nc)
                     if S[i][c] is not None and S[j][c] is not None]) + (" + lam" if i == j else "")
               for j in range(i + 1)] for i in range(m)]
-        y = _cholesky(lines, m, A, [f"e{i}" for i in range(m)])
+        y = _cholesky(lines, A, [f"e{i}" for i in range(m)])
         out = [_sum([f"{S[i][c]} * {y[i]}" for i in range(m) if S[i][c] is not None])
                for c in range(nc)]
     else:  # (S^T S + lam I) y = S^T e, dq = W_q^-1/2 y
@@ -201,7 +187,7 @@ def direction_source(chains: Mapping[int, Chain], tasks: Sequence[tuple[int, int
         b = [_sum([f"{S[i][c]} * e{i}" for i in range(m) if S[i][c] is not None])
              for c in range(nc)]
         lines += [f"    b{c} = {v}" for c, v in enumerate(b)]
-        out = _cholesky(lines, nc, A, [f"b{c}" for c in range(nc)])
+        out = _cholesky(lines, A, [f"b{c}" for c in range(nc)])
     dq = []
     for c, v in enumerate(out):
         f = 1.0 if scale is None else float(scale[c])
