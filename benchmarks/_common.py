@@ -6,6 +6,7 @@ works however it is run (``python3 benchmarks/bench_x.py`` or from another scrip
 from __future__ import annotations
 
 import os
+import subprocess
 from collections.abc import Sequence
 
 import numpy as np
@@ -20,3 +21,13 @@ def median_p95(samples: Sequence[float] | np.ndarray, scale: float = 1.0) -> tup
 def load_average() -> float:
     """The 1-minute load average (NaN where the OS does not say)."""
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+
+
+def stop_process(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:  # type: ignore[type-arg]
+    """SIGTERM ``proc`` (a server the benchmark started) and wait; SIGKILL if it lingers."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

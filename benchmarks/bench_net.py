@@ -36,7 +36,7 @@ from armik.hardware.config import load_hardware  # noqa: E402
 from armik.hardware.registers import load_catalog  # noqa: E402
 from armik.net import ros  # noqa: E402
 from armik.net.client import RemoteArm  # noqa: E402
-from benchmarks._common import load_average, median_p95  # noqa: E402
+from benchmarks._common import load_average, median_p95, stop_process  # noqa: E402
 from sim import SimBus, SimServo  # noqa: E402
 
 
@@ -101,11 +101,7 @@ def main() -> int:
         try:
             return _run(args, endpoint, watch, period, srv)
         finally:
-            srv.terminate()
-            try:
-                srv.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                srv.kill()
+            stop_process(srv)
 
 
 def _run(args, endpoint, watch, period, srv) -> int:  # type: ignore[no-untyped-def]

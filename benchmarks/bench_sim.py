@@ -52,13 +52,19 @@ def computed_cycle_s(n: int, baud: int, rdt_units: int) -> float:
     return (sync_write + sync_read + status) * 10 / baud + n * rdt_units * 2e-6
 
 
-def run_cycles(port: Any, ids: list[int], seconds: float) -> tuple[list[float], int]:
+def sync_groups(port: Any, ids: list[int]) -> tuple[Any, Any]:
+    """The cycle's sync write (goal 2048 for each of ``ids``) and sync read (present)."""
     ph = dxl.PacketHandler(2.0)
     sw = dxl.GroupSyncWrite(port, ph, GOAL, L)
     sr = dxl.GroupSyncRead(port, ph, PRESENT, L)
     for i in ids:
         sw.addParam(i, list((2048).to_bytes(4, "little")))
         sr.addParam(i)
+    return sw, sr
+
+
+def run_cycles(port: Any, ids: list[int], seconds: float) -> tuple[list[float], int]:
+    sw, sr = sync_groups(port, ids)
     times: list[float] = []
     failures = 0
     goal = 2048
@@ -106,12 +112,7 @@ def starvation(client: str, seconds: float) -> tuple[int, int, list[float]]:
         port = (WaitingPort if client == "waiting" else dxl.PortHandler)(path)
         port.openPort()
         port.setBaudRate(1_000_000)
-        ph = dxl.PacketHandler(2.0)
-        sw = dxl.GroupSyncWrite(port, ph, GOAL, L)
-        sr = dxl.GroupSyncRead(port, ph, PRESENT, L)
-        for i in ids:
-            sw.addParam(i, list((2048).to_bytes(4, "little")))
-            sr.addParam(i)
+        sw, sr = sync_groups(port, ids)
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             t0 = time.perf_counter()

@@ -43,7 +43,7 @@ from armik.hardware.registers import load_catalog  # noqa: E402
 from armik.hardware.stream import Stream  # noqa: E402
 from armik.hardware.teleop import STEPS_PER_CYCLE, Teleop, read_teleop_map  # noqa: E402
 from armik.net.client import RemoteArm  # noqa: E402
-from benchmarks._common import load_average, median_p95  # noqa: E402
+from benchmarks._common import load_average, median_p95, stop_process  # noqa: E402
 from benchmarks.bench_net import GoalWatch, free_port  # noqa: E402
 from sim import SimBus, SimServo  # noqa: E402
 
@@ -206,11 +206,7 @@ def remote_case(args, catalog, lcfg, fcfg, model, mapping, lsim,  # type: ignore
                                      time.perf_counter)
                 return lat, float(np.nanmedian(rates[2:]))
         finally:
-            srv.terminate()
-            try:
-                srv.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                srv.kill()
+            stop_process(srv)
 
 
 def main() -> None:
