@@ -243,10 +243,8 @@ class Stream:
 
     def present(self) -> np.ndarray | None:
         """Latest present pose [rad] in file order, or None before the first read."""
-        with self._lock:
-            if self._present is None:
-                return None
-            return self.arm.tick_map.to_q(self._present)
+        stamped = self.present_stamped()
+        return None if stamped is None else stamped[1]
 
     def present_stamped(self) -> tuple[float, np.ndarray] | None:
         """``(t, q)``: the latest present pose [rad] in file order and the time it was read
