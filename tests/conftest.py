@@ -2,8 +2,8 @@
 with an empty user folder (``$ARMIK_HOME``), so files in the real ``~/.config/armik`` cannot
 change which model, hardware file or clip a name means.
 
-The suite runs on pytest-xdist workers (``-n auto`` in pyproject.toml, at most
-:data:`MAX_WORKERS`); nothing is shared between tests beyond their own ``tmp_path``, ptys and
+The suite runs on pytest-xdist workers (``-n auto`` in pyproject.toml, see
+:func:`auto_workers`); nothing is shared between tests beyond their own ``tmp_path``, ptys and
 private X servers. The slowest files are sent to the workers first, so that no worker is left
 with one of them at the end while the other idles."""
 
@@ -16,9 +16,23 @@ from typing import Any
 
 import pytest
 
-#: Workers for ``-n auto``: one per core, at most two (more only queue for the same cores, and
-#: the timing-sensitive tests -- ptys, streams, Xvfb -- get less of a core each).
-MAX_WORKERS = 2
+#: Workers for ``-n auto`` per core when the host has a core to spare, and in all. About half of
+#: the suite's wall time is tests waiting (on a stream's cycles, a served arm over the loopback,
+#: a child process, Xvfb): measured on the 2-core machine, 2 workers used ~1.1 cores over the
+#: run. Two workers a core fill those waits.
+WORKERS_PER_IDLE_CORE, MAX_WORKERS = 2, 4
+#: On a host already busy (1-minute load average within half a core of the core count: another
+#: suite, CPU hogs, a build), one worker a core, at most :data:`MAX_BUSY_WORKERS`: more would
+#: only queue for the same cores, and the timing-sensitive tests would get less of a core each.
+#: The same rule as the sim's spin (``sim/transport.py``).
+MAX_BUSY_WORKERS = 2
+
+
+def auto_workers(cores: int, load: float) -> int:
+    """Workers for ``-n auto`` on ``cores`` cores at 1-minute load average ``load``."""
+    if load < cores - 0.5:
+        return max(1, min(MAX_WORKERS, WORKERS_PER_IDLE_CORE * cores))
+    return max(1, min(MAX_BUSY_WORKERS, cores))
 
 #: Test files that take the longest (measured, seconds of CPU on the 2-core machine), run
 #: first; the rest keep their order.
@@ -58,7 +72,7 @@ _SESSION_DIR = "ARMIK_TEST_SESSION_DIR"
 
 
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
-    return max(1, min(MAX_WORKERS, len(os.sched_getaffinity(0))))
+    return auto_workers(len(os.sched_getaffinity(0)), os.getloadavg()[0])
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -96,3 +96,12 @@ def test_ci_runs_mypy_strict_on_the_pure_packages():
     assert len(strict) == 1 and {"armik.core.*", "armik.anim.*", "armik.model.*"} <= set(
         strict[0]["module"])
     assert "strict" not in strict[0]  # per-module `strict` would make every module strict
+
+
+def test_the_suite_takes_two_workers_a_core_only_when_the_host_has_one_to_spare():
+    from conftest import auto_workers
+
+    assert auto_workers(2, 0.0) == 4 and auto_workers(2, 1.4) == 4  # idle 2-core machine
+    assert auto_workers(2, 1.5) == 2 and auto_workers(2, 7.0) == 2  # hogs or another suite
+    assert auto_workers(1, 0.2) == 2 and auto_workers(1, 0.6) == 1
+    assert auto_workers(16, 0.0) == 4 and auto_workers(16, 20.0) == 2
