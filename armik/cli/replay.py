@@ -306,6 +306,12 @@ class Recording:
     clip: Any
 
 
+#: How long a recording (``armik record``, ``armik teleop --record``) waits at the stop for the
+#: pose that ends it, read by a stream cycle after the stop [s]: a busy host's stream may be
+#: cycles late, or riding out a burst of timeouts (1 s was not enough beside two CPU hogs).
+LAST_POSE_WAIT_S = 3.0
+
+
 def record(hardware: str, output: Path, *, port: str | None = None, seconds: float | None = None,
            tol_deg: float = 0.5, tol_m: float = 0.0005, interpolation: str = "monotone",
            name: str = "", calibration: bool = True, status: TextIO | None = None,
@@ -359,11 +365,9 @@ def record(hardware: str, output: Path, *, port: str | None = None, seconds: flo
                     sleep(max(0.0, next_t - clock()))
             except KeyboardInterrupt:
                 pass  # Ctrl-C ends the recording; what was read is kept
-            # it ends where the arm stands at the stop: one more pose, read after it (a busy
-            # host's stream may be cycles late, or riding out a burst of timeouts; at most 3 s
-            # are waited for it)
+            # it ends where the arm stands at the stop: one more pose, read after it
             end = stream.clock()
-            deadline = time.monotonic() + 3.0
+            deadline = time.monotonic() + LAST_POSE_WAIT_S
             try:
                 while time.monotonic() < deadline and stream.state is not StreamState.STOPPED:
                     stamped = stream.present_stamped()

@@ -361,10 +361,14 @@ class TeleopSession:
 
     def _last_sample(self, follower: Any) -> None:
         """The recording ends where the follower stands when the user stops: one more pose,
-        measured by a stream cycle that began after the stop (waits at most 0.5 s; a served
-        follower's cycles are its states)."""
+        measured by a stream cycle that began after the stop (waits at most
+        :data:`~armik.cli.replay.LAST_POSE_WAIT_S`; a served follower's cycles are its states:
+        beside two CPU hogs its stream once published nothing for the 0.5 s this waited, and
+        the take ended a cycle before the follower stood still)."""
+        from armik.cli.replay import LAST_POSE_WAIT_S
+
         start = follower.cycles()
-        deadline = time.monotonic() + 0.5
+        deadline = time.monotonic() + LAST_POSE_WAIT_S
         while follower.cycles() < start + 2 and time.monotonic() < deadline:
             time.sleep(follower.period / 2)
         self._sample(follower.link, force=True)
