@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 import threading
 from collections.abc import Callable, Iterable, Iterator
 
@@ -60,6 +61,10 @@ class SimBus:
         self._log = BusLog(log_limit, log_sink, self._lock)
         self.log = self._log.entries
         self.clock: Callable[[], float] | None = None
+        # Bus time up to which a transport saw the line quiet (no byte waiting to be read):
+        # the Bus Watchdog fires only for silence seen (see SimServo.advance). +inf: every
+        # moment counts as seen (in-process ports, a test's manual clock).
+        self.seen_quiet = math.inf
         self._now = 0.0
         self._parser = Parser()
         self._parser1 = Parser1()
@@ -113,7 +118,7 @@ class SimBus:
                 return
             self._now = t
             for slot in self._slots:
-                slot.servo.advance(t)
+                slot.servo.advance(t, self.seen_quiet)
 
     def advance(self, dt: float) -> None:
         """Move simulated time forward by ``dt`` [s] (in-process tests)."""

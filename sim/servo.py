@@ -329,14 +329,17 @@ class SimServo:
         """A packet for this servo arrived (feeds the Bus Watchdog)."""
         self._last_rx = t
 
-    def advance(self, t: float) -> None:
-        """Move simulated time forward to ``t`` [s]."""
+    def advance(self, t: float, seen_quiet: float = math.inf) -> None:
+        """Move simulated time forward to ``t`` [s]. The Bus Watchdog fires only for silence
+        seen: its trip time must be at or before ``seen_quiet``, the bus time up to which the
+        transport saw no byte waiting (a real servo hears every byte when it is sent; a sim
+        that was not scheduled reads them late and must not take that for a silent host)."""
         if t <= self._t:
             return
         wd = self.mem[self._a_watchdog]
         if 0 < wd < WATCHDOG_TRIPPED and self.torque_on:
             trip = self._last_rx + wd * WATCHDOG_UNIT_S
-            if trip < t:
+            if trip < t and trip <= seen_quiet:
                 self._integrate(max(trip, self._t))
                 self._stop()
                 self.set(Reg.BUS_WATCHDOG, WATCHDOG_TRIPPED)

@@ -32,6 +32,7 @@ class Served(Protocol):
 
     baud: int
     clock: Callable[[], float] | None
+    seen_quiet: float
 
     @property
     def now(self) -> float:
@@ -52,6 +53,9 @@ class Served(Protocol):
 
 _SPEEDS = {getattr(termios, n): int(n[1:]) for n in dir(termios)
            if n.startswith("B") and n[1:].isdigit()}
+#: A select that returned later than this waited for the bytes it found (they came meanwhile);
+#: one that returned sooner found them already waiting [s].
+WAKE_S = 0.0005
 MAX_LEAD_S = 20e-6  # a pty hop measured slower than this is the host stalling, not the pty
 SPIN_S = 0.0003  # busy-wait the last part of a reply delay (sleep overshoots ~60-100 us)
 
@@ -281,6 +285,7 @@ class PtyServer:
             self._thread.join(timeout=5)
             self._thread = None
         self.bus.clock = None
+        self.bus.seen_quiet = math.inf
         if self._old_switch is not None:
             sys.setswitchinterval(self._old_switch)
             self._old_switch = None
@@ -310,17 +315,29 @@ class PtyServer:
 
     def _run(self) -> None:
         last = -math.inf
+        quiet = self.bus_time()  # bus time the line was last seen empty
         try:
             while not self._stop.is_set():
                 now = time.monotonic()
                 spinning = now - last < self.spin_s and self._may_spin(now)
+                looked = self.bus_time()
                 ready, _, _ = select.select([self._master, self._wake_r], [], [],
                                             0.0 if spinning else self.poll_s)
+                woke = self.bus_time()
                 if self._wake_r in ready or self._master not in ready:
+                    quiet = self.bus.seen_quiet = woke  # nothing came from ``looked`` to now
                     continue
+                # The servos' Bus Watchdog counts only silence seen (SimServo.advance). Bytes
+                # this thread waited for in select came after ``looked``; bytes found at once
+                # may have waited since the line was last seen empty (a thread not scheduled
+                # for 400 ms must not blame the host, which wrote every 10 ms meanwhile).
+                if WAKE_S < woke - looked < self.poll_s:
+                    quiet = looked
+                self.bus.seen_quiet = quiet
                 self._owed = -math.inf
                 try:
                     data = os.read(self._master, 4096)
+                    quiet = self.bus_time()  # the read took what was waiting
                     self.bytes_in += len(data)
                     self._moved_at = time.monotonic()
                 except OSError:

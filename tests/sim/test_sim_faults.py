@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
@@ -169,6 +170,38 @@ def test_bus_watchdog_stops_the_servo_and_blocks_goals_until_cleared() -> None:
     assert ph.write4ByteTxRx(port, 1, GOAL, 3000) == (dxl.COMM_SUCCESS, 0)
     bus.advance(2.0)
     assert ph.read4ByteTxRx(port, 1, PRESENT)[0] == 3000
+
+
+def test_the_watchdog_counts_silence_the_sim_saw_not_a_stall_of_its_own(pty_sdk: Sdk) -> None:
+    """A real servo hears every byte when it is sent. A pty sim that is not scheduled for a
+    while reads a queue of packets late: the host was not silent, so its Bus Watchdog must not
+    fire; a silence the running sim sees still fires it."""
+    port, ph, bus = pty_sdk.port, pty_sdk.ph, pty_sdk.bus
+    assert ok(ph.write1ByteTxRx, port, 1, 98, 15) == (dxl.COMM_SUCCESS, 0)  # 15 x 20 = 300 ms
+    assert ok(ph.write1ByteTxRx, port, 1, TORQUE, 1) == (dxl.COMM_SUCCESS, 0)
+    stall, real = threading.Event(), bus.receive
+
+    def receive(data: bytes, t: float, client_baud: int | None = None) -> list:  # type: ignore[type-arg]
+        if stall.is_set():  # the serving thread not scheduled for 0.6 s
+            stall.clear()
+            time.sleep(0.6)
+        return real(data, t, client_baud)
+
+    bus.receive = receive  # type: ignore[method-assign]
+    stall.set()
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 0.9:  # the host writes every 20 ms, stall or not
+        ph.write1ByteTxOnly(port, 1, LED, 1)
+        time.sleep(0.02)
+    settle(port)
+    assert not stall.is_set()
+    servo = bus.servo(1)
+    assert servo.read_register("Bus Watchdog") == 15 and servo.torque_on
+    time.sleep(0.6)  # now a silence, seen: fired
+    deadline = time.monotonic() + 10.0
+    while servo.read_register("Bus Watchdog") != 0xFF and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert servo.read_register("Bus Watchdog") == 0xFF
 
 
 def test_parse_fault_cli_forms() -> None:
