@@ -72,7 +72,9 @@ def xserver():
         proc.wait(timeout=10)
 
 
-def _window_id(env, title: str, timeout: float = 30.0) -> str | None:
+def _window_id(env, title: str, timeout: float = 120.0) -> str | None:
+    """The X id of the window titled ``title`` (a viewer starting beside a loaded host took
+    over 30 s to open its window at load 14: the wait is generous)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         out = subprocess.run(["xwininfo", "-name", title], env=env, capture_output=True, text=True)
@@ -83,7 +85,7 @@ def _window_id(env, title: str, timeout: float = 30.0) -> str | None:
     return None
 
 
-def _wait_for_file(directory: Path, pattern: str, proc, timeout: float = 30.0) -> Path:
+def _wait_for_file(directory: Path, pattern: str, proc, timeout: float = 120.0) -> Path:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         found = sorted(directory.glob(pattern))
@@ -95,12 +97,47 @@ def _wait_for_file(directory: Path, pattern: str, proc, timeout: float = 30.0) -
     pytest.fail(f"no {pattern} in {directory} after {timeout} s")
 
 
+def _sync(env, shots: Path, view, frames: int = 1) -> None:
+    """Wait until the viewer has handled every event sent so far (and drawn ``frames`` more
+    frames): each F12 writes a screenshot into ``shots`` at the end of the frame that handled
+    it."""
+    for _ in range(frames):
+        n = len(list(shots.glob("*.png")))
+        xdo(env, "key", "F12")
+        deadline = time.monotonic() + 60
+        while len(list(shots.glob("*.png"))) <= n:
+            if view.poll() is not None:
+                pytest.fail(f"the viewer exited: {view.stderr.read()}")
+            assert time.monotonic() < deadline, "no screenshot in 60 s"
+            time.sleep(0.05)
+
+
+def _settled(report: Path, view, wanted, timeout: float = 120.0) -> dict:
+    """The report once the viewer has written it with the IK settled (``ik.converged``: with
+    --report the viewer rewrites it each time the IK settles in a new state) and ``wanted``
+    true of it."""
+    deadline = time.monotonic() + timeout
+    rep = None
+    while time.monotonic() < deadline:
+        if view.poll() is not None:
+            pytest.fail(f"the viewer exited: {view.stderr.read()}")
+        try:
+            rep = json.loads(report.read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            rep = None
+        if rep is not None and rep["ik"]["converged"] and wanted(rep):
+            return rep
+        time.sleep(0.1)
+    pytest.fail(f"the IK did not settle as wanted in {timeout} s; last report: "
+                f"{None if rep is None else (rep['mode'], rep['ik'], rep['pins'])}")
+
+
 def xdo(env, *args):
     subprocess.run(["xdotool", *args], env=env, check=True, timeout=20)
 
 
 @pytest.mark.xvfb
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(400)
 def test_keys_and_a_mouse_drag_reach_the_viewer(xserver, tmp_path):
     env = xserver
     report = tmp_path / "report.json"
@@ -134,41 +171,35 @@ def test_keys_and_a_mouse_drag_reach_the_viewer(xserver, tmp_path):
         xdo(env, "windowfocus", "--sync", wid)
         xdo(env, "key", "--delay", "80", "3", "space")
         # the title follows the model: the key reached the program
-        assert _window_id(env, "armik \u2014 planar10", timeout=10) == wid
+        assert _window_id(env, "armik \u2014 planar10", timeout=60) == wid
         # The title changes while the key is handled; the camera then follows the layout for
         # two more frames (HUD and timeline measured). F12's screenshot is written at the end
         # of a frame after the key's: once it exists, the camera that projects the tip below
         # is the one picking uses (a slow frame on a loaded host took longer than any sleep).
         xdo(env, "key", "F12")
         _wait_for_file(tmp_path, "armik_planar10_*.png", view)
-        # IK: click the tip, P pins it, left-drag the pin 80 px left and 60 px up
+        # IK: click the tip, P pins it, left-drag the pin 80 px left and 60 px up. No sleeps:
+        # X delivers the events in order, and each step that must have been handled before
+        # the next is waited for by mechanism (a screenshot, the report of a settled IK).
         tx, ty, _ = cam0.project(tip0, (960, 540))
         xdo(env, "mousemove", "--window", wid, str(round(tx)), str(round(ty)))
-        time.sleep(0.2)
         xdo(env, "click", "1")
-        time.sleep(0.2)
         xdo(env, "key", "p")
-        time.sleep(0.3)
         xdo(env, "mousedown", "1")
         for _ in range(10):
             xdo(env, "mousemove_relative", "--", "-8", "-6")
-            time.sleep(0.03)
-        time.sleep(0.5)  # a few frames of IK with the button still down
         xdo(env, "mouseup", "1")
-        time.sleep(0.3)
+        _settled(report, view, lambda r: r["mode"] == "ik" and len(r["pins"]) == 1
+                 and not r["dragging"] and r["pins"][0]["target"] != list(tip0))
         # right-drag 120 px to the left: orbit
         xdo(env, "mousemove", "--window", wid, "320", "300")
-        time.sleep(0.2)
         xdo(env, "mousedown", "3")
         for _ in range(12):
             xdo(env, "mousemove_relative", "--", "-10", "0")
-            time.sleep(0.03)
         xdo(env, "mouseup", "3")
-        time.sleep(0.3)
-        xdo(env, "key", "F12")
-        time.sleep(0.5)
+        _sync(env, tmp_path, view)  # F12 after the orbit: its screenshot is in the report
         xdo(env, "key", "q")
-        view.wait(timeout=20)
+        view.wait(timeout=30)
     finally:
         if view.poll() is None:
             view.kill()
@@ -279,38 +310,17 @@ def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
     )
 
     def sync(frames=1):
-        """Wait until the viewer has handled every event sent so far (and drawn ``frames``
-        more frames): each F12 writes a screenshot at the end of the frame that handled it."""
-        for _ in range(frames):
-            n = len(list(shots.glob("*.png")))
-            xdo(env, "key", "F12")
-            deadline = time.monotonic() + 60
-            while len(list(shots.glob("*.png"))) <= n:
-                if view.poll() is not None:
-                    pytest.fail(f"the viewer exited: {view.stderr.read()}")
-                assert time.monotonic() < deadline, "no screenshot in 60 s"
-                time.sleep(0.05)
+        _sync(env, shots, view, frames)
 
-    def settled(dragging, cursor_px, timeout=120.0):
-        """The report once the viewer has written it settled (IK converged) with three pins,
-        the drag in progress or not as asked, and the hand's target on the cursor's point."""
-        deadline = time.monotonic() + timeout
-        rep = None
-        while time.monotonic() < deadline:
-            if view.poll() is not None:
-                pytest.fail(f"the viewer exited: {view.stderr.read()}")
-            try:
-                rep = json.loads(report.read_text())
-            except (FileNotFoundError, json.JSONDecodeError):
-                rep = None
-            if (rep is not None and rep["ik"]["converged"] and rep["dragging"] is dragging
-                    and len(rep["pins"]) == 3):
-                target = np.array(rep["pins"][2]["target"])
-                if math.dist(_px(rep, target), (cursor_px[0] + 0.5, cursor_px[1] + 0.5)) < 0.5:
-                    return rep
-            time.sleep(0.1)
-        pytest.fail(f"the IK did not settle in {timeout} s (dragging={dragging}); last "
-                    f"report: {None if rep is None else (rep['ik'], rep['dragging'])}")
+    def settled(dragging, cursor_px):
+        """The settled report with three pins, the drag in progress or not as asked, and the
+        hand's target on the cursor's point."""
+        def wanted(rep):
+            if rep["dragging"] is not dragging or len(rep["pins"]) != 3:
+                return False
+            target = np.array(rep["pins"][2]["target"])
+            return math.dist(_px(rep, target), (cursor_px[0] + 0.5, cursor_px[1] + 0.5)) < 0.5
+        return _settled(report, view, wanted)
 
     figures = {}
     try:
