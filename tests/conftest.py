@@ -71,8 +71,19 @@ SERIAL = (
 _SESSION_DIR = "ARMIK_TEST_SESSION_DIR"
 
 
+_AUTO = pytest.StashKey[str]()
+
+
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
-    return auto_workers(len(os.sched_getaffinity(0)), os.getloadavg()[0])
+    cores, load = len(os.sched_getaffinity(0)), os.getloadavg()[0]
+    n = auto_workers(cores, load)
+    config.stash[_AUTO] = f"-n auto: {n} workers ({cores} cores, load average {load:.1f})"
+    return n
+
+
+def pytest_terminal_summary(terminalreporter: Any, config: pytest.Config) -> None:
+    if _AUTO in config.stash:
+        terminalreporter.write_line(config.stash[_AUTO])
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
