@@ -99,7 +99,14 @@ def test_ci_runs_mypy_strict_on_the_pure_packages():
 
 
 def test_the_suite_takes_two_workers_a_core_only_when_the_host_has_one_to_spare():
-    from conftest import auto_workers
+    import importlib.util
+
+    # by path: the module name "conftest" is whichever conftest.py a worker imported first
+    spec = importlib.util.spec_from_file_location("suite_conftest", ROOT / "tests" / "conftest.py")
+    assert spec is not None and spec.loader is not None
+    suite = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(suite)
+    auto_workers = suite.auto_workers
 
     assert auto_workers(2, 0.0) == 4 and auto_workers(2, 1.4) == 4  # idle 2-core machine
     assert auto_workers(2, 1.5) == 2 and auto_workers(2, 7.0) == 2  # hogs or another suite
