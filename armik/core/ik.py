@@ -19,13 +19,15 @@ settle at the closest point without jitter; small errors get Gauss-Newton steps.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from armik.core import checks
+from armik.core import checks, jit
 from armik.core.dls import Eval, Problem
 from armik.core.fasttasks import FastEval, FastTaskProblem, supports
 from armik.core.limits import TWO_PI
@@ -91,12 +93,18 @@ def _problem(model: Model | Solver, tasks: Sequence[object]) -> AnyProblem:
     return TaskProblem(model, tasks)
 
 
-def _finite(ev: AnyEval) -> AnyEval:
-    """``ev`` if its weighted error is finite, else IKError (it can only overflow for models
+def _finite_E(E: float) -> float:
+    """``E`` if the weighted error is finite, else IKError (it can only overflow for models
     or targets at absurd distances)."""
-    if not math.isfinite(ev.E):
+    if not math.isfinite(E):
         raise IKError("the pin errors overflow (targets or links at absurd distances); "
                       "use targets and models of a sane size [m]")
+    return E
+
+
+def _finite(ev: AnyEval) -> AnyEval:
+    """``ev`` if its weighted error is finite, else IKError (:func:`_finite_E`)."""
+    _finite_E(ev.E)
     return ev
 
 
@@ -135,6 +143,18 @@ def ik_step(
             raise IKError(f"dt must be a positive number of seconds, got {dt!r:.40}") from None
     solver = solver_for(model)
     model = solver.model
+    kn = jit.kernels()
+    call = None if kn is None else jit.bind(solver, tasks)
+    if call is not None:
+        assert kn is not None
+        if dt is not None:
+            call.set_speed_caps(dt)
+        E, qn = jit.step(kn, call, _start(model, q), damping, lm_damping, max_step)
+        _finite_E(E)
+        if not np.isfinite(qn).all():
+            _finite_q([math.nan], "ik_step")
+        return qn
+    t0 = time.perf_counter()
     prob = _problem(solver, tasks)
     if dt is not None:
         prob.set_speed_caps(dt)
@@ -143,7 +163,9 @@ def ik_step(
     if not lam > 0.0 or not math.isfinite(lam):
         lam = 1e-12 if not lam > 0.0 else 1e300
     dq = prob.step(ev, prob.columns(ev), lam, max_step)  # type: ignore[arg-type]  # ev is prob's
-    return _finite_q(dq, "ik_step")
+    out = _finite_q(dq, "ik_step")
+    jit.count(time.perf_counter() - t0)
+    return out
 
 
 # Levenberg-Marquardt schedule of solve_ik: lam = damping + mu * E
@@ -272,10 +294,66 @@ def solve_ik(
     max_restarts = checks.count(max_restarts, "max_restarts")
     seed = checks.count(seed, "seed", hi=2**63 - 1)
     solver = solver_for(model)
+    kn = jit.kernels()
+    call = None if kn is None else jit.bind(solver, tasks)
+    if call is not None:
+        assert kn is not None
+        return _solve_compiled(kn, call, solver, q0, tol * tol, max_iterations, damping,
+                               max_step, max_restarts, seed)
+    t0 = time.perf_counter()
+    res = _solve_float(solver, tasks, q0, tol * tol, max_iterations, damping, max_step,
+                       max_restarts, seed)
+    jit.count(time.perf_counter() - t0)
+    return res
+
+
+def _solve_compiled(kn: Any, call: jit.Call, solver: Solver, q0: Sequence[float] | F64 | None,
+                    tol2: float, max_iterations: int, damping: float, max_step: float,
+                    max_restarts: int, seed: int) -> IKResult:
+    """:func:`solve_ik` on the compiled kernels (:mod:`armik.core.jit`): the same algorithm as
+    :func:`_solve_float`, its loops in machine code."""
+    model = solver.model
+    q = np.array(_start(model, q0), dtype=np.float64)
+    _finite_E(jit.errors(kn, call, q)[0])
+    it = 0
+    if not all(call.b.hard):
+        it, _E = jit.polish(kn, call, q, damping, max_step, -1.0,
+                            min(_SHAPE_ITERATIONS, max_iterations))
+        targets = [t for t, h in zip(call.tasks, call.b.hard) if h]
+        if not targets:
+            return IKResult(q=_finite_q(q.tolist(), "solve_ik"), converged=True,
+                            iterations=it, error=0.0, errors=())
+        shaped = jit.bind(solver, targets)
+        assert shaped is not None  # the same tasks without their postures
+        call = shaped
+        _finite_E(jit.errors(kn, call, q)[0])
+
+    def restart(rng: np.random.Generator, n: int, best: list[float], start: list[float],
+                moved: Sequence[int]) -> list[float]:
+        return _restart_q(model, rng, n, best, start, moved)
+
+    best_q, it, restarts = jit.solve(kn, call, q, restart, tol2, it, max_iterations, damping,
+                                     max_step, max_restarts, seed, _POLISH_ITERATIONS)
+    _E, err2 = jit.errors(kn, call, best_q)
+    errors = tuple(math.sqrt(e) for e in err2)
+    return IKResult(
+        q=_finite_q(best_q.tolist(), "solve_ik"),
+        converged=max(err2) <= tol2,
+        iterations=it,
+        error=max(errors),
+        errors=errors,
+        restarts=restarts,
+    )
+
+
+def _solve_float(solver: Solver, tasks: Sequence[object], q0: Sequence[float] | F64 | None,
+                 tol2: float, max_iterations: int, damping: float, max_step: float,
+                 max_restarts: int, seed: int) -> IKResult:
+    """:func:`solve_ik` on the float path (the fast Problem / FastTaskProblem, or the
+    reference for task types of the caller's)."""
     model = solver.model
     prob = _problem(solver, tasks)
     rng: np.random.Generator | None = None
-    tol2 = tol * tol
     start_q = _start(model, q0)
     ev = _finite(prob.evaluate(start_q))
     it = 0

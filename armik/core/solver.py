@@ -20,10 +20,11 @@ from armik.errors import IKError
 
 
 class Solver:
-    """The compiled IK code of one model: ``structures`` (pinned links -> Structure) and
-    ``plans`` ((kind, link) per task -> Plan), filled by the problems built from it."""
+    """The compiled IK code of one model: ``structures`` (pinned links -> Structure),
+    ``plans`` ((kind, link) per task -> Plan) and ``compiled`` (the arrays of
+    :mod:`armik.core.jit`), filled by the problems built from it."""
 
-    __slots__ = ("__weakref__", "model", "plans", "structures")
+    __slots__ = ("__weakref__", "compiled", "model", "plans", "structures")
 
     def __init__(self, model: Model) -> None:
         if not isinstance(model, Model):
@@ -31,6 +32,8 @@ class Solver:
         self.model = model
         self.structures: dict[tuple[int, ...], Any] = {}
         self.plans: dict[tuple[tuple[int, int], ...], Any] = {}
+        # the compiled path's arrays (armik.core.jit): None -> the model's, a key -> a mix's
+        self.compiled: dict[Any, Any] = {}
 
     def __repr__(self) -> str:
         return (f"Solver({self.model.name!r}, structures={len(self.structures)}, "

@@ -174,7 +174,7 @@ def test_full_pose_solves_take_the_float_path_and_reach_1e6(source):
         assert res.iterations <= 400 and res.restarts <= 24
 
 
-def test_the_solver_owns_the_compiled_code_and_the_model_holds_none():
+def test_the_solver_owns_the_compiled_code_and_the_model_holds_none(floats):
     m = armik.load_model("planar10")
     before = set(vars(m))
     solver = ik.Solver(m)
