@@ -23,6 +23,9 @@ run (planar3, planar10, desk_arm = OpenManipulator-X, UR5, Panda); full pose on 
 >= 99.8 % at 1e-6 m and 1e-6 rad, median <= 2x ik_LM full mask; one ik_step <= 0.5x
 pinocchio's step on planar10 (1 pin) and the humanoid (4 pins).
 
+armik's figures are those of the compiled path (``--jit 1``, loaded before the first figure;
+``--jit 0`` for the float path, ``--jit auto`` for what a user's session gets).
+
 Times are wall clock (``perf_counter``) and, because the machine may be shared, also CPU time of
 this process (``process_time``), which excludes the time other processes held the CPU (for the
 peers too: "cpu ratio" compares CPU medians, "ratio" wall-clock medians); the load
@@ -46,6 +49,7 @@ sys.path.insert(0, str(HERE.parent))  # this checkout's armik, not an installed 
 import numpy as np  # noqa: E402
 
 import armik  # noqa: E402
+from armik.core import jit  # noqa: E402
 from armik.core.transforms import log_so3  # noqa: E402
 from benchmarks import peers  # noqa: E402
 from benchmarks._common import load_average, median_p95  # noqa: E402
@@ -282,7 +286,18 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3000, help="ik_step calls per step benchmark")
     ap.add_argument("--n-pose", type=int, default=200, help="targets per full-pose chain")
     ap.add_argument("--no-peers", action="store_true", help="armik's figures only")
+    ap.add_argument("--jit", choices=("1", "0", "auto"), default="1",
+                    help="compiled IK (armik.core.jit): loaded before the first figure (1, the "
+                         "default), never (0: the float path), or as a user gets it (auto)")
     args = ap.parse_args()
+    jit.set_mode(args.jit)
+    t0 = time.perf_counter()
+    ready = jit.kernels() is not None
+    state = jit.status()
+    print(f"compiled IK: --jit {args.jit}: " + (
+        f"loaded in {time.perf_counter() - t0:.2f} s before the figures" if ready else
+        f"not loaded ({state['failed'] or 'auto: after ' + str(jit.AUTO_AFTER_S) + ' s of IK'})"
+    ))
     have = {} if args.no_peers else peers.available()
     rtb, pin = "rtb" in have, "pin" in have
     load = load_average()

@@ -149,11 +149,16 @@ def ik_step(
         assert kn is not None
         if dt is not None:
             call.set_speed_caps(dt)
-        E, qn = jit.step(kn, call, _start(model, q), damping, lm_damping, max_step)
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.dof,):
+            qa = q  # checked and moved into the limits by the kernel
+        else:
+            qa = np.array(_start(model, q), dtype=np.float64)
+        E, status, qn = jit.step(kn, call, qa, damping, lm_damping, max_step)
+        if status == 2:  # _start raises, naming what is wrong
+            E, status, qn = jit.step(kn, call, np.array(_start(model, q), dtype=np.float64),
+                                     damping, lm_damping, max_step)
         _finite_E(E)
-        if not np.isfinite(qn).all():
-            _finite_q([math.nan], "ik_step")
-        return qn
+        return _finite_q([math.nan], "ik_step") if status else qn
     t0 = time.perf_counter()
     prob = _problem(solver, tasks)
     if dt is not None:

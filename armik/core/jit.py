@@ -70,7 +70,8 @@ def _stamp() -> dict[str, Any]:
     this Python (raises when numba is not installed)."""
     st = _KERNEL_FILE.stat()
     return {"source": [st.st_size, st.st_mtime_ns], "numba": metadata.version("numba"),
-            "python": sys.implementation.cache_tag}
+            "python": sys.implementation.cache_tag,
+            "cache": os.environ.get("NUMBA_CACHE_DIR", "")}
 
 
 def marker_path() -> Path:
@@ -117,6 +118,7 @@ class Loader:
         self.spent = 0.0  # [s] of IK on the float path so far
         self.failed = ""  # why the compiled code cannot be used (empty: it can)
         self.compiling: subprocess.Popen[bytes] | None = None
+        self.started = False  # auto: a background compile was asked for
         self.next_look = 0.0
         self.lock = threading.Lock()
         self.load_s = math.nan  # [s] the import and load (or compile) took in this process
@@ -152,13 +154,19 @@ class Loader:
         except Exception as exc:  # numba not installed (no version to compare)
             self.failed = f"{type(exc).__name__}: {exc}"[:300]
             return
+        proc = self.compiling
         if ready:
+            if proc is not None:
+                proc.poll()  # reap it
             self.load()
             return
-        proc = self.compiling
-        if proc is None:
-            self.compiling = _start_compile(marker)
-        elif proc.poll() is not None and not _marker_ok(marker):
+        if not self.started:
+            self.started = True
+            if _claim(_lock_path(marker)):  # else another process compiles: wait for its marker
+                self.compiling = _start_compile(marker)
+                if self.compiling is None:
+                    self.failed = "could not start the background compile"
+        elif proc is not None and proc.poll() is not None and not _marker_ok(marker):
             self.failed = (f"the background compile (python -m armik.core.jit) exited with "
                            f"status {proc.returncode}")
 
@@ -182,6 +190,27 @@ class Loader:
         self.spent += seconds
 
 
+_LOCK_STALE_S = 900.0  # [s] after which a compile's lock file is taken to be left behind
+
+
+def _lock_path(marker: Path) -> Path:
+    return marker.with_name(marker.name + ".compiling")
+
+
+def _claim(lock: Path) -> bool:
+    """Create ``lock`` (True), or False while another process's fresh one is there."""
+    try:
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        if lock.exists() and time.time() - lock.stat().st_mtime > _LOCK_STALE_S:
+            lock.unlink()
+        os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return False
+    except OSError:
+        return True  # no lock to be had: compile anyway
+    return True
+
+
 def _start_compile(marker: Path) -> subprocess.Popen[bytes] | None:
     """``python -m armik.core.jit MARKER`` at low priority, detached, silent: compiles the
     kernels into numba's cache and writes the marker (:func:`main`)."""
@@ -200,21 +229,20 @@ def _start_compile(marker: Path) -> subprocess.Popen[bytes] | None:
 def _warm(kn: ModuleType) -> None:
     """Run every kernel once on a one-joint arm with one pin (the argument types of every real
     call), so numba loads or compiles them now."""
-    model = (np.array([K.K_REVOLUTE], dtype=np.int64), np.zeros(1, dtype=np.int64),
-             np.zeros(1, dtype=np.int64), np.array([[0.0, 0.0, 0.1]]), np.eye(3)[None].copy(),
-             np.array([[0.0, 0.0, 1.0]]))
-    ones = np.ones(1)
-    targs = (np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
-             np.zeros(1, dtype=np.int64), ones, ones.copy(), np.array([[0.1, 0.0, 0.0]]),
-             np.array([[0.0, 0.1, 0.0]]), _NO_ROT, _NO_REF, _NO_REF, np.zeros(1, dtype=np.bool_))
-    cols = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.array([-3.0]),
-            np.array([3.0]), np.zeros(1, dtype=np.bool_), np.zeros(0, dtype=np.int64), ones.copy(),
-            np.full(1, math.inf), 3)
+    mi = np.array([K.K_REVOLUTE, 0, 0], dtype=np.int64)
+    mf = np.array([0.0, 0.0, 0.1, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0,
+                   -3.0, 3.0])
+    ci = np.array([0, 0, 0, 0], dtype=np.int64)  # where, qcols, wraps, wrap_q
+    cf = np.array([-3.0, 3.0, 1.0, math.inf])
+    ti = np.array([0, 1, 0], dtype=np.int64)
+    tf = np.array([1.0, 1.0, 0.1, 0.0, 0.0, 0.0, 0.1, 0.0] + [0.0] * 9)
+    dims = np.array([1, 1, 1, 0, 1, 3, 0], dtype=np.int64)
+    args = (mi, mf, ci, cf, ti, tf, _NO_POSTURE, dims)
     q = np.zeros(1)
-    kn.ik_step(*model, *targs, *cols, q, 1e-3, 1.0, 0.2, np.empty(1))
-    kn.errors(*model, *targs, 3, q, np.empty(1))
-    kn.attempt(*model, *targs, *cols, q.copy(), 1e-12, 1.2, 1e-12, 50, np.zeros(4), q.copy())
-    kn.polish(*model, *targs, *cols, q.copy(), 1e-12, 1.2, 1e-12, 5, np.zeros(2))
+    kn.ik_step(*args, q, 1e-3, 1.0, 0.2, np.empty(1))
+    kn.errors(*args, q, np.empty(1))
+    kn.attempt(*args, q.copy(), 1e-12, 1.2, 1e-12, 50, np.zeros(4), q.copy())
+    kn.polish(*args, q.copy(), 1e-12, 1.2, 1e-12, 5, np.zeros(2))
 
 
 _LOADER = Loader()
@@ -227,8 +255,12 @@ def main(argv: Sequence[str]) -> int:
         os.nice(10)
     except (AttributeError, OSError):
         pass
-    loader = Loader("1", marker=Path(argv[0]) if argv else None)
-    loader.get()
+    marker = Path(argv[0]) if argv else marker_path()
+    loader = Loader("1", marker=marker)
+    try:
+        loader.get()
+    finally:
+        _lock_path(marker).unlink(missing_ok=True)
     if loader.kernels is None:
         print(f"armik.core.jit: no compiled IK: {loader.failed}", file=sys.stderr)
         return 1
@@ -265,125 +297,137 @@ def set_mode(mode: str) -> str:
 # ---------------------------------------------------------------------------- binding
 
 class ModelArrays:
-    """A model as the kernels read it (module docstring of :mod:`armik.core.jitkernel`)."""
+    """A model as the kernels read it: ``mi``, ``mf`` (:mod:`armik.core.jitkernel`'s packed
+    arrays), its limits and stiffness."""
 
-    __slots__ = ("args", "dof", "floating", "lower", "n_links", "stiffness", "upper",
-                 "velocity", "wrap_q", "wraps")
+    __slots__ = ("dof", "lower", "mf", "mi", "nj", "stiffness", "upper", "velocity",
+                 "wraps")
 
     def __init__(self, model: Model) -> None:
         recs = model._recs
-        nj = len(recs)
-        jkind = np.array([r[0] for r in recs], dtype=np.int64)
-        jpar = np.array([r[1] for r in recs], dtype=np.int64)
-        jqi = np.array([r[3] for r in recs], dtype=np.int64)
-        jt = np.array([(r[4], r[5], r[6]) for r in recs], dtype=np.float64).reshape(nj, 3)
-        jrot = np.zeros((nj, 3, 3))
-        jrot[:] = np.eye(3)
-        for j, r in enumerate(recs):
-            if r[7] is not None:
-                jrot[j] = np.array(r[7]).reshape(3, 3)
-        jax = np.array([(r[9], r[10], r[11]) for r in recs], dtype=np.float64).reshape(nj, 3)
         if any(r[2] != j + 1 for j, r in enumerate(recs)):
             raise AssertionError("links are the root, then each joint's child in joint order")
-        self.args = (jkind, jpar, jqi, jt, jrot, jax)
+        eye = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        self.nj = len(recs)
+        self.mi = np.array([r[0] for r in recs] + [r[1] for r in recs] + [r[3] for r in recs],
+                           dtype=np.int64)
+        self.mf = np.array([v for r in recs for v in r[4:7]]
+                           + [v for r in recs for v in (eye if r[7] is None else r[7])]
+                           + [v for r in recs for v in r[9:12]]
+                           + list(model.limits.lower) + list(model.limits.upper),
+                           dtype=np.float64)
         lim = model.limits
         self.lower = np.array(lim.lower, dtype=np.float64)
         self.upper = np.array(lim.upper, dtype=np.float64)
-        self.wraps = np.array(lim.wraps, dtype=np.bool_)
-        self.wrap_q = self.wraps
+        self.wraps = np.array(lim.wraps, dtype=np.int64)
         self.velocity = np.array(lim.velocity, dtype=np.float64)
         self.stiffness = np.array(model.stiffness, dtype=np.float64)
         self.dof = model.dof
-        self.n_links = len(model.links)
-        self.floating = model.floating
 
 
 class Bound:
     """The structure of one task mix ((kind, link) per task) on a model: the rows, the compact
-    columns (the q entries the tasks move) and their limits."""
+    columns (the q entries the tasks move) with their limits, packed (``ci``, ``cf``, ``ti``,
+    ``dims``)."""
 
-    __slots__ = ("cols", "hard", "kinds", "links", "nt", "qcols", "rows", "trow")
+    __slots__ = (
+        "cf",
+        "ci",
+        "dims",
+        "hard",
+        "kinds",
+        "nc",
+        "nt",
+        "pins",
+        "qcols",
+        "qidx",
+        "ti",
+    )
 
     def __init__(self, ma: ModelArrays, model: Model, key: tuple[tuple[int, int], ...]) -> None:
-        self.kinds = np.array([k for k, _li in key], dtype=np.int64)
-        self.links = np.array([max(li, 0) for _k, li in key], dtype=np.int64)
-        self.nt = len(key)
-        self.hard = [k != _POSTURE for k, _li in key]
-        every = any(k == _POSTURE for k, _li in key)
+        self.kinds = [k for k, _li in key]
+        self.nt = nt = len(key)
+        self.hard = [k != _POSTURE for k in self.kinds]
+        self.pins = all(k == _PIN for k in self.kinds)
+        every = not all(self.hard)
         qcols = list(range(model.dof)) if every else sorted(
             {c for _k, li in key for c in model._cols[li]})
         rows = []
         n = 0
-        for k, _li in key:
+        for k in self.kinds:
             rows.append(n)
             n += model.dof if k == _POSTURE else _ROWS[k]
-        self.trow = np.array(rows, dtype=np.int64)
-        self.rows = n
         self.qcols = qcols
+        self.nc = nc = len(qcols)
         qc = np.array(qcols, dtype=np.int64)
+        self.qidx = qc
         where = np.full(model.dof, -1, dtype=np.int64)
-        where[qc] = np.arange(len(qcols), dtype=np.int64)
+        where[qc] = np.arange(nc, dtype=np.int64)
         balls = [int(where[r[3] + (3 if r[0] == K.K_FREE else 0)]) for r in model._recs
                  if r[0] in (K.K_BALL, K.K_FREE) and where[r[3]] >= 0]
-        self.cols = (where, qc, ma.lower[qc].copy(), ma.upper[qc].copy(), ma.wraps[qc].copy(),
-                     np.array(balls, dtype=np.int64), 1.0 / np.sqrt(ma.stiffness[qc]))
+        self.ci = np.concatenate([where, qc, np.array(balls, dtype=np.int64), ma.wraps[qc],
+                                  ma.wraps]).astype(np.int64)
+        self.cf = np.concatenate([ma.lower[qc], ma.upper[qc], 1.0 / np.sqrt(ma.stiffness[qc]),
+                                  np.full(nc, math.inf)])
+        self.ti = np.array(self.kinds + [max(li, 0) for _k, li in key] + rows, dtype=np.int64)
+        self.dims = np.array([ma.nj, model.dof, nc, len(balls), nt, n,
+                              0 if not every else model.dof], dtype=np.int64)
 
 
-_NO_ROT = np.zeros((1, 3, 3))  # what the kernels get for rotations/postures when there are none
-_NO_REF = np.zeros((1, 1))
+_NO_POSTURE = np.zeros(0)
 
 
 class Call:
-    """Tasks bound for one call: the structure (cached per solver) and this call's numbers."""
+    """Tasks bound for one call: the structure (cached per solver) and this call's numbers
+    (``tf``, ``tp``; ``cf`` with this call's speed caps)."""
 
-    __slots__ = ("b", "ma", "model", "speed", "targs", "tasks")
+    __slots__ = ("args", "b", "ma", "tasks")
 
-    def __init__(self, solver: Solver, ma: ModelArrays, b: Bound, tasks: Sequence[Any]
-                 ) -> None:
-        self.model = solver.model
+    def __init__(self, ma: ModelArrays, b: Bound, tasks: Sequence[Any]) -> None:
         self.tasks = tasks
         self.ma = ma
         self.b = b
         nt = b.nt
-        tw = np.empty(nt)
-        tvec = np.zeros((nt, 3))
-        ttarget = np.zeros((nt, 3))
-        trot: F64 = _NO_ROT
-        tref: F64 = _NO_REF
-        tpsw: F64 = _NO_REF
-        kinds = b.kinds
-        for i, t in enumerate(tasks):
-            k = kinds[i]
-            if k == _PIN:
-                tvec[i] = t.point
-                ttarget[i] = t.target
-                tw[i] = t.weight
-            elif k == _POSTURE:
-                if tref is _NO_REF:
-                    tref = np.zeros((nt, ma.dof))
-                    tpsw = np.zeros((nt, ma.dof))
-                tref[i] = t.reference
-                tpsw[i] = np.sqrt(t.weights)
-                tw[i] = 1.0
-            else:
-                if trot is _NO_ROT:
-                    trot = np.zeros((nt, 3, 3))
-                tw[i] = t.weight
-                if k == _ORIENT:
-                    trot[i] = t.rotation
+        if b.pins:  # the common case in one pass: weights, points, targets
+            w = [t.weight for t in tasks]
+            tf = np.array(w + w + [v for t in tasks for v in t.point]
+                          + [v for t in tasks for v in t.target] + [0.0] * (9 * nt))
+            tf[nt:2 * nt] = np.sqrt(tf[:nt])
+            tp = _NO_POSTURE
+        else:
+            tf = np.zeros(17 * nt)
+            tp = np.zeros(2 * nt * ma.dof) if b.dims[6] else _NO_POSTURE
+            vec = tf[2 * nt:5 * nt].reshape(nt, 3)
+            target = tf[5 * nt:8 * nt].reshape(nt, 3)
+            rot = tf[8 * nt:].reshape(nt, 3, 3)
+            npd = int(b.dims[6])
+            ref = tp[:nt * npd].reshape(nt, npd)
+            psw = tp[nt * npd:].reshape(nt, npd)
+            for i, (k, t) in enumerate(zip(b.kinds, tasks)):
+                if k == _POSTURE:
+                    ref[i] = t.reference
+                    psw[i] = np.sqrt(t.weights)
+                    tf[i] = 1.0
+                    continue
+                tf[i] = t.weight
+                if k == _PIN:
+                    vec[i] = t.point
+                    target[i] = t.target
+                elif k == _ORIENT:
+                    rot[i] = t.rotation
                 else:
-                    tvec[i] = t.axis
-                    ttarget[i] = t.direction
-                    b1, b2 = t._b
-                    trot[i, 0] = b1
-                    trot[i, 1] = b2
-        self.targs = (b.kinds, b.links, b.trow, tw, np.sqrt(tw), tvec, ttarget, trot, tref, tpsw,
-                      ma.wrap_q)
-        self.speed: F64 = np.full(len(b.qcols), math.inf)
+                    vec[i] = t.axis
+                    target[i] = t.direction
+                    rot[i, 0], rot[i, 1] = t._b
+            tf[nt:2 * nt] = np.sqrt(tf[:nt])
+        self.args = (ma.mi, ma.mf, b.ci, b.cf, b.ti, tf, tp, b.dims)
 
     def set_speed_caps(self, dt: float) -> None:
         """Also cap each |dq_i| at ``velocity_i * dt`` [s]."""
-        self.speed = self.ma.velocity[self.b.cols[1]] * dt
+        nc = self.b.nc
+        cf = self.b.cf.copy()
+        cf[3 * nc:] = self.ma.velocity[self.b.qidx] * dt
+        self.args = (*self.args[:3], cf, *self.args[4:])
 
 
 def bind(solver: Solver, tasks: Sequence[object]) -> Call | None:
@@ -422,36 +466,34 @@ def bind(solver: Solver, tasks: Sequence[object]) -> Call | None:
             table.clear()
             table[None] = ma
         b = table[kt] = Bound(ma, model, kt)
-    return Call(solver, ma, b, tasks)
+    return Call(ma, b, tasks)
 
 
 # ---------------------------------------------------------------------------- the calls
 
-def step(kn: ModuleType, c: Call, q: list[float], damping: float, lm_damping: float,
-         max_step: float) -> tuple[float, F64]:
-    """One ik_step from ``q`` (a list within limits): (E at q, the next q)."""
-    qa = np.array(q, dtype=np.float64)
+def step(kn: ModuleType, c: Call, q: F64, damping: float, lm_damping: float,
+         max_step: float) -> tuple[float, int, F64]:
+    """One ik_step from ``q`` (float64, dof entries; moved into the limits first): (E at q,
+    status, the next q); status 1: the next q is not finite, 2: q has an entry that is not
+    finite or beyond +-1e9 (the caller's checks say which)."""
+    qa = q.copy()
     qn = np.empty_like(qa)
-    b = c.b
-    E = kn.ik_step(*c.ma.args, *c.targs, *b.cols, c.speed, b.rows, qa, damping, lm_damping,
-                   max_step, qn)
-    return float(E), qn
+    E, status = kn.ik_step(*c.args, qa, damping, lm_damping, max_step, qn)
+    return E, status, qn
 
 
 def polish(kn: ModuleType, c: Call, q: F64, damping: float, max_step: float, tol2: float,
            iterations: int) -> tuple[int, float]:
     """solve_ik's plain LM iterations from ``q`` (in place): (iterations run, E)."""
     st = np.zeros(2)
-    b = c.b
-    n = kn.polish(*c.ma.args, *c.targs, *b.cols, c.speed, b.rows, q, damping, max_step, tol2,
-                  iterations, st)
+    n = kn.polish(*c.args, q, damping, max_step, tol2, iterations, st)
     return int(n), float(st[0])
 
 
 def errors(kn: ModuleType, c: Call, q: F64) -> tuple[float, list[float]]:
     """(E, each task's squared residual) at ``q``."""
     err2 = np.empty(c.b.nt)
-    E = kn.errors(*c.ma.args, *c.targs, c.b.rows, q, err2)
+    E = kn.errors(*c.args, q, err2)
     return float(E), err2.tolist()
 
 
@@ -472,9 +514,8 @@ def solve(kn: ModuleType, c: Call, q: F64, restart_q: Any, tol2: float, it: int,
     same = 0
     rng: np.random.Generator | None = None
     cur = q.copy()
-    args = (*c.ma.args, *c.targs, *b.cols, c.speed, b.rows)
     while True:
-        code = kn.attempt(*args, cur, damping, max_step, tol2, max_iterations, state, best_q)
+        code = kn.attempt(*c.args, cur, damping, max_step, tol2, max_iterations, state, best_q)
         if code == kn.CONVERGED or code == kn.SPENT:
             break
         E = float(state[2])

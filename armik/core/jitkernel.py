@@ -38,7 +38,8 @@ from numpy.typing import NDArray
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
-B1 = NDArray[np.bool_]
+B1 = NDArray[Any]  # 0/1 flags: bool, or int64 in the packed arrays
+
 
 K_FIXED, K_REVOLUTE, K_PRISMATIC, K_BALL, K_FREE = 0, 1, 2, 3, 4
 T_PIN, T_ORIENT, T_AIM, T_POSTURE = 0, 1, 2, 3
@@ -567,7 +568,7 @@ def step(J: F64, e: F64, q: F64, lam: float, max_step: float, caps: F64, r: F64,
 
 
 @_jit
-def ik_step(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
+def _ik_step(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
             tkind: I64, tlink: I64, trow: I64, tw: F64, tsw: F64, tvec: F64, ttarget: F64,
             trot: F64, tref: F64, tpsw: F64, wrapq: B1,
             where: I64, qcols: I64, lo: F64, hi: F64, wraps: B1, balls: I64, r: F64,
@@ -597,7 +598,7 @@ def ik_step(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
 
 
 @_jit
-def attempt(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
+def _attempt(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
             tkind: I64, tlink: I64, trow: I64, tw: F64, tsw: F64, tvec: F64, ttarget: F64,
             trot: F64, tref: F64, tpsw: F64, wrapq: B1,
             where: I64, qcols: I64, lo: F64, hi: F64, wraps: B1, balls: I64, r: F64,
@@ -679,7 +680,7 @@ def attempt(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
 
 
 @_jit
-def polish(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
+def _polish(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
            tkind: I64, tlink: I64, trow: I64, tw: F64, tsw: F64, tvec: F64, ttarget: F64,
            trot: F64, tref: F64, tpsw: F64, wrapq: B1,
            where: I64, qcols: I64, lo: F64, hi: F64, wraps: B1, balls: I64, r: F64,
@@ -736,7 +737,7 @@ def polish(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
 
 
 @_jit
-def errors(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
+def _errors(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
            tkind: I64, tlink: I64, trow: I64, tw: F64, tsw: F64, tvec: F64, ttarget: F64,
            trot: F64, tref: F64, tpsw: F64, wrapq: B1, rows: int, q: F64, err2: F64) -> float:
     """Write each task's squared residual at q into err2; returns E."""
@@ -747,3 +748,105 @@ def errors(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
     E, _Et, _w = evaluate(jkind, jpar, jqi, jt, jrot, jax, tkind, tlink, trow, tw, tsw, tvec,
                           ttarget, trot, tref, tpsw, wrapq, q, R, p, e, err2)
     return E
+
+
+# ---------------------------------------------------------------------------- packed entry points
+# What Python calls: seven flat arrays and the sizes (dispatching a call costs ~0.1 us per
+# argument, so the thirty arrays above are passed as views of these):
+#   mi = [jkind | jpar | jqi] (nj each),
+#   mf = [jt (3 nj) | jrot (9 nj) | jax (3 nj) | lower (dof) | upper (dof)],
+#   ci = [where (dof) | qcols (nc) | balls (nb) | wraps (nc) | wrap_q (dof)] (0/1 for wraps),
+#   cf = [lo | hi | r | caps] (nc each), ti = [tkind | tlink | trow] (nt each),
+#   tf = [tw | tsw (nt each) | tvec (3 nt) | ttarget (3 nt) | trot (9 nt)],
+#   tp = [tref | tpsw] (nt * npd each; npd = dof with a posture, else 0),
+#   dims = [nj, dof, nc, nb, nt, rows, npd].
+
+
+@_jit
+def views(mi: I64, mf: F64, ci: I64, cf: F64, ti: I64, tf: F64, tp: F64, dims: I64
+          ) -> Any:
+    """The arrays of the functions above, as views of the packed ones: (model, tasks,
+    columns, rows) (typed Any: mypy cannot count the arguments the tuples spread into)."""
+    nj, dof, nc, nb, nt, rows, npd = (dims[0], dims[1], dims[2], dims[3], dims[4], dims[5],
+                                      dims[6])
+    model = (mi[0:nj], mi[nj:2 * nj], mi[2 * nj:3 * nj], mf[0:3 * nj].reshape((nj, 3)),
+             mf[3 * nj:12 * nj].reshape((nj, 3, 3)), mf[12 * nj:15 * nj].reshape((nj, 3)))
+    o = 2 * nt
+    tasks = (ti[0:nt], ti[nt:2 * nt], ti[2 * nt:3 * nt], tf[0:nt], tf[nt:2 * nt],
+             tf[o:o + 3 * nt].reshape((nt, 3)), tf[o + 3 * nt:o + 6 * nt].reshape((nt, 3)),
+             tf[o + 6 * nt:o + 15 * nt].reshape((nt, 3, 3)),
+             tp[0:nt * npd].reshape((nt, npd)), tp[nt * npd:2 * nt * npd].reshape((nt, npd)),
+             ci[dof + 2 * nc + nb:2 * dof + 2 * nc + nb])
+    cols = (ci[0:dof], ci[dof:dof + nc], cf[0:nc], cf[nc:2 * nc],
+            ci[dof + nc + nb:dof + 2 * nc + nb], ci[dof + nc:dof + nc + nb], cf[2 * nc:3 * nc],
+            cf[3 * nc:4 * nc])
+    return model, tasks, cols, rows
+
+
+@_jit
+def _project(q: F64, mf: F64, ci: I64, dims: I64) -> bool:
+    """Move q (in place) into the limits as Model.project_list does (wrap or clip), the
+    limits at the end of mf (lower, upper: dof each); False (q untouched) when an entry is not
+    finite or beyond +-1e9 (checks.MAX_Q): the caller's checks then say what is wrong."""
+    nj, dof, nc, nb = dims[0], dims[1], dims[2], dims[3]
+    for k in range(dof):
+        if not -1e9 <= q[k] <= 1e9:
+            return False
+    lo = mf[15 * nj:15 * nj + dof]
+    hi = mf[15 * nj + dof:15 * nj + 2 * dof]
+    wraps = ci[dof + 2 * nc + nb:2 * dof + 2 * nc + nb]
+    for k in range(dof):
+        v = q[k]
+        if wraps[k]:
+            base = 0.5 * (lo[k] + hi[k]) - PI
+            if v < base or v >= base + TWO_PI:
+                w = base + np.fmod(v - base, TWO_PI)
+                q[k] = w + TWO_PI if w < base else w
+        elif v < lo[k]:
+            q[k] = lo[k]
+        elif v > hi[k]:
+            q[k] = hi[k]
+    return True
+
+
+@_jit
+def ik_step(mi: I64, mf: F64, ci: I64, cf: F64, ti: I64, tf: F64, tp: F64, dims: I64, q: F64,
+            damping: float, lm_damping: float, max_step: float, qn: F64) -> tuple[float, int]:
+    """One ik_step (:func:`_ik_step`) on the packed arrays from q, first moved into the limits
+    (in place, :func:`_project`): (E, 0) with qn finite, (E, 1) when qn is not finite, (nan, 2)
+    when q has an entry that is not finite or beyond +-1e9 (qn untouched)."""
+    if not _project(q, mf, ci, dims):
+        return math.nan, 2
+    model, tasks, cols, rows = views(mi, mf, ci, cf, ti, tf, tp, dims)
+    E = _ik_step(*(model + tasks + cols + (rows, q, damping, lm_damping, max_step, qn)))
+    for k in range(qn.shape[0]):
+        if not math.isfinite(qn[k]):
+            return E, 1
+    return E, 0
+
+
+@_jit
+def attempt(mi: I64, mf: F64, ci: I64, cf: F64, ti: I64, tf: F64, tp: F64, dims: I64, q: F64,
+            damping: float, max_step: float, tol2: float, max_iterations: int, state: F64,
+            best_q: F64) -> int:
+    """:func:`_attempt` on the packed arrays."""
+    model, tasks, cols, rows = views(mi, mf, ci, cf, ti, tf, tp, dims)
+    return _attempt(*(model + tasks + cols + (rows, q, damping, max_step, tol2, max_iterations,
+                                               state, best_q)))
+
+
+@_jit
+def polish(mi: I64, mf: F64, ci: I64, cf: F64, ti: I64, tf: F64, tp: F64, dims: I64, q: F64,
+           damping: float, max_step: float, tol2: float, iterations: int, state: F64) -> int:
+    """:func:`_polish` on the packed arrays."""
+    model, tasks, cols, rows = views(mi, mf, ci, cf, ti, tf, tp, dims)
+    return _polish(*(model + tasks + cols + (rows, q, damping, max_step, tol2, iterations,
+                                             state)))
+
+
+@_jit
+def errors(mi: I64, mf: F64, ci: I64, cf: F64, ti: I64, tf: F64, tp: F64, dims: I64, q: F64,
+           err2: F64) -> float:
+    """:func:`_errors` on the packed arrays."""
+    model, tasks, _cols, rows = views(mi, mf, ci, cf, ti, tf, tp, dims)
+    return _errors(*(model + tasks + (rows, q, err2)))
