@@ -166,9 +166,12 @@ class Loader:
                 self.compiling = _start_compile(marker)
                 if self.compiling is None:
                     self.failed = "could not start the background compile"
-        elif proc is not None and proc.poll() is not None and not _marker_ok(marker):
-            self.failed = (f"the background compile (python -m armik.core.jit) exited with "
-                           f"status {proc.returncode}")
+        elif proc is not None and proc.poll() is not None:
+            if proc.returncode == 0:
+                self.load()  # done, but its marker could not be written: numba's cache is there
+            else:
+                self.failed = (f"the background compile (python -m armik.core.jit) exited "
+                               f"with status {proc.returncode}")
 
     def get(self) -> ModuleType | None:
         """The kernel module if calls are to use compiled code now, else None."""
