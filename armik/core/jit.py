@@ -16,7 +16,7 @@ Whether it is used (environment variable ``ARMIK_JIT``):
   session that solves all the time (the viewer's drags, a script's loop) pays it once, in the
   call that finds the cache. Without the cache (the first long session after an install,
   an upgrade or an edit of the kernels) that call starts the compile in a background process
-  at low priority (``python -m armik.core.jit``, ~10-30 s of CPU) and the calls stay on the
+  at low priority (:func:`compile_command`, ~10-30 s of CPU) and the calls stay on the
   float path until it is done: a compile never runs inside a call.
 - ``1``: from the first call, loaded (or compiled) in that call.
 - ``0``: never.
@@ -170,7 +170,7 @@ class Loader:
             if proc.returncode == 0:
                 self.load()  # done, but its marker could not be written: numba's cache is there
             else:
-                self.failed = (f"the background compile (python -m armik.core.jit) exited "
+                self.failed = (f"the background compile (armik.core.jit.main) exited "
                                f"with status {proc.returncode}")
 
     def get(self) -> ModuleType | None:
@@ -214,17 +214,22 @@ def _claim(lock: Path) -> bool:
     return True
 
 
+def compile_command(marker: Path) -> list[str]:
+    """The command of the background compile: :func:`main` in a new Python."""
+    return [sys.executable, "-c", "import sys; from armik.core.jit import main; "
+            "sys.exit(main(sys.argv[1:]))", str(marker)]
+
+
 def _start_compile(marker: Path) -> subprocess.Popen[bytes] | None:
-    """``python -m armik.core.jit MARKER`` at low priority, detached, silent: compiles the
-    kernels into numba's cache and writes the marker (:func:`main`)."""
+    """:func:`compile_command` at low priority, detached, silent: compiles the kernels into
+    numba's cache and writes the marker."""
     root = str(_KERNEL_FILE.parents[2])  # the folder holding this armik package
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
     try:
-        return subprocess.Popen([sys.executable, "-m", "armik.core.jit", str(marker)],
-                                cwd=root, env=env, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                start_new_session=True)
+        return subprocess.Popen(compile_command(marker), cwd=root, env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
     except OSError:
         return None
 
@@ -252,8 +257,9 @@ _LOADER = Loader()
 
 
 def main(argv: Sequence[str]) -> int:
-    """``python -m armik.core.jit MARKER``: compile (or load) the kernels into numba's cache
-    at low priority and write MARKER; status 0 when done, 1 (and why, on stderr) if not."""
+    """The background compile (:func:`compile_command`, arguments: MARKER): compile (or load)
+    the kernels into numba's cache at low priority and write MARKER; status 0 when done, 1
+    (and why, one line on stderr) if not."""
     try:
         os.nice(10)
     except (AttributeError, OSError):
@@ -263,7 +269,10 @@ def main(argv: Sequence[str]) -> int:
     try:
         loader.get()
     finally:
-        _lock_path(marker).unlink(missing_ok=True)
+        try:
+            _lock_path(marker).unlink(missing_ok=True)
+        except OSError:
+            pass  # a folder that cannot be written holds no lock of ours
     if loader.kernels is None:
         print(f"armik.core.jit: no compiled IK: {loader.failed}", file=sys.stderr)
         return 1
@@ -541,7 +550,3 @@ def solve(kn: ModuleType, c: Call, q: F64, restart_q: Any, tol2: float, it: int,
         n, _E = polish(kn, c, best_q, damping, max_step, tol2, polish_iterations)
         it += n
     return best_q, it, restarts
-
-
-if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))

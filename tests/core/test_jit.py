@@ -292,9 +292,9 @@ def test_the_background_compile_command_writes_its_marker(tmp_path):
     marker = tmp_path / "sub" / "jit.ready"
     env = {k: v for k, v in os.environ.items() if k != "ARMIK_JIT"}
     env["PYTHONPATH"] = str(ROOT)
-    done = subprocess.run([sys.executable, "-m", "armik.core.jit", str(marker)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=900)
-    assert done.returncode == 0, done.stderr
+    done = subprocess.run(jit.compile_command(marker), cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=900)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
     assert not jit._lock_path(marker).exists()
     loader = jit.Loader("auto", after_s=0.0, marker=marker)
     loader.count(1.0)
