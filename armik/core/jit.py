@@ -32,18 +32,15 @@ task types take the reference.
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Sequence
-from importlib import metadata
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +50,9 @@ from armik.core.pins import Pin
 from armik.core.solver import Solver
 from armik.core.tasks import Aim, Orient, Posture
 from armik.core.tree import Model
+
+if TYPE_CHECKING:
+    import subprocess
 
 F64 = NDArray[np.float64]
 
@@ -68,6 +68,8 @@ _KERNEL_FILE = Path(__file__).with_name("jitkernel.py")
 def _stamp() -> dict[str, Any]:
     """What a compile is valid for: the kernel source's size and time, numba's version and
     this Python (raises when numba is not installed)."""
+    from importlib import metadata  # here: it takes ~10 ms to import
+
     st = _KERNEL_FILE.stat()
     return {"source": [st.st_size, st.st_mtime_ns], "numba": metadata.version("numba"),
             "python": sys.implementation.cache_tag,
@@ -88,6 +90,8 @@ def marker_path() -> Path:
 
 def write_marker(path: Path) -> None:
     """Record (atomically) that the kernels are compiled and cached for :func:`_stamp`."""
+    import json
+
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(_stamp()))
@@ -97,6 +101,8 @@ def write_marker(path: Path) -> None:
 def _marker_ok(path: Path) -> bool:
     """True when ``path`` records a compile for this source and numba (raises when numba is
     not installed)."""
+    import json
+
     want = _stamp()
     try:
         return bool(json.loads(path.read_text()) == want)
@@ -223,6 +229,8 @@ def compile_command(marker: Path) -> list[str]:
 def _start_compile(marker: Path) -> subprocess.Popen[bytes] | None:
     """:func:`compile_command` at low priority, detached, silent: compiles the kernels into
     numba's cache and writes the marker."""
+    import subprocess
+
     root = str(_KERNEL_FILE.parents[2])  # the folder holding this armik package
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)

@@ -277,10 +277,12 @@ def test_auto_ignores_a_stale_marker_and_never_compiles_in_the_call(tmp_path, mo
 
 
 def test_without_numba_auto_stays_on_floats(tmp_path, monkeypatch):
-    def missing(name):
-        raise jit.metadata.PackageNotFoundError(name)
+    from importlib import metadata
 
-    monkeypatch.setattr(jit.metadata, "version", missing)
+    def missing(name):
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "version", missing)
     monkeypatch.setattr(jit, "_start_compile", lambda m: pytest.fail("a compile was started"))
     loader = jit.Loader("auto", after_s=0.0, marker=tmp_path / "m")
     loader.count(1.0)
