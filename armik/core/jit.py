@@ -28,6 +28,14 @@ next to :mod:`armik.core.jitkernel` in ``__pycache__`` when it can, else in
 
 Covered: every mix of Pin, Orient, Aim and Posture (exactly those types) on any tree; other
 task types take the reference.
+
+What it earns (benchmarks/bench_ik.py, main's float path then this path back to back,
+2026-12-18, 2 CPUs at load ~9, CPU medians as ratios to the peer in the same run): position-only
+solves planar3 / planar10 / desk_arm / UR5 / Panda 2.52 / 2.09 / 2.48 / 2.22 / 2.63x ->
+1.55 / 0.93 / 1.50 / 1.03 / 0.91x roboticstoolbox's C++ ik_LM; full poses UR5 / Panda 3.38 /
+3.26x -> 1.09 / 0.74x; one ik_step planar10 (1 pin) / humanoid (4 pins) 0.73 / 1.94x ->
+0.45 / 0.46x pinocchio's; the humanoid's natural posture 1.34 -> 0.13 ms, crouch 1.21 ->
+0.18 ms; success unchanged (100 % on every chain).
 """
 
 from __future__ import annotations
