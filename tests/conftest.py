@@ -166,6 +166,12 @@ def pytest_configure(config: pytest.Config) -> None:
         config.stash[_FOLDER] = folder = tempfile.mkdtemp(prefix="armik-tests-")
         os.environ[_SESSION_DIR] = folder
     _compile_once(config)
+    # Every test and the armik processes it starts solve IK on the float path unless the run
+    # asks otherwise (ARMIK_JIT=1 or auto): with the default "auto" a process turns to the
+    # compiled kernels after a second of IK if numba's cache holds them, so which path a test
+    # took would depend on what ran before it on this machine. tests/core/test_jit.py holds
+    # the compiled path equal to the reference and to the float path, explicitly.
+    os.environ.setdefault("ARMIK_JIT", "0")
     # A command started with `&` from a non-interactive shell (a script running two suites side
     # by side, CI steps in the background) starts with SIGINT ignored, and every process it
     # spawns inherits that: an `armik mirror` under test then ignored the test's Ctrl-C and
