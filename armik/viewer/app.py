@@ -105,7 +105,8 @@ class ViewerApp:
         self.session = PosingSession(models, index=initial_model)
         self.link = link
         self.extensions = tuple(extensions)
-        self.size = (int(size[0]), int(size[1]))
+        self.ctx = ViewerContext(session=self.session, camera=Camera(), link=link,
+                                 frame_size=(int(size[0]), int(size[1])))
         self.screenshot_dir = Path(screenshot_dir)
         self.use_ui = ui
         self.clock = clock
@@ -129,7 +130,6 @@ class ViewerApp:
         self._auto_camera: Camera | None = None  # the default view, until the user moves it
         self._auto_frames = 0  # frames left in which the default view follows the layout
         self._framed: tuple[Any, tuple[Camera, np.ndarray]] | None = None  # (model, framing)
-        self.ctx = ViewerContext(session=self.session, camera=Camera(), link=link)
         self.frames_drawn = 0  # frames drawn (``frames`` counts every frame, drawn or idle)
         self.report_path: Path | None = None  # --report: also written each time IK settles
         self._reported: tuple[Any, ...] | None = None  # the settled state written last
@@ -196,6 +196,15 @@ class ViewerApp:
     def title(self) -> str:
         """The window title, naming the model."""
         return f"armik \u2014 {self.session.model.name}"
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """The window's (width, height) [px] (one owner: the context extensions see)."""
+        return self.ctx.frame_size
+
+    @size.setter
+    def size(self, wh: tuple[int, int]) -> None:
+        self.ctx.frame_size = (int(wh[0]), int(wh[1]))
 
     @property
     def camera(self) -> Camera:
@@ -270,7 +279,6 @@ class ViewerApp:
 
     def _resize(self, size: tuple[int, int]) -> None:
         self.size = (max(64, int(size[0])), max(64, int(size[1])))
-        self.ctx.frame_size = self.size
         if self._auto_camera is not None and self.camera is self._auto_camera:
             self.reset_view()
             return
@@ -367,7 +375,6 @@ class ViewerApp:
             dt = max(0.0, t_start - self._t_last)
         self._t_last = t_start
         self.ctx.time = t_start - self._t0
-        self.ctx.frame_size = self.size
         times = self.times = FrameTimes()
         events, self._pending = self._pending + pygame.event.get(), []
         for event in events:
