@@ -25,6 +25,7 @@ from armik.viewer.ground import floor_disc, grid_lines, grid_step
 from armik.viewer.picking import geometry_transform
 from armik.viewer.primitives import MESHES, geometry_corners_world, level_for, shape_parts
 from armik.viewer.shaders import Programs
+from armik.viewer.skin_gpu import SkinDrawer
 from armik.viewer.targets import SceneTarget, ShadowTarget
 
 # Background and floor colours survive H.264's yuv420p round trip exactly (flat areas of
@@ -184,6 +185,8 @@ class Renderer:
         self._bg_key: tuple[object, ...] | None = None  # what the saved background shows
         self._floor_drawn: tuple[float, tuple[float, float], float] | None = None
         self.background_draws = 0  # times begin_frame drew the floor (not copied it)
+        self.up_eye = (0.0, 0.0, 1.0)  # world up in eye space, this frame (the lit programs')
+        self._skin_drawer: SkinDrawer | None = None
 
     # ------------------------------------------------------------------ setup
     def _mesh_list(self, name: str) -> int:
@@ -234,6 +237,13 @@ class Renderer:
         if self._programs is None:
             self._programs = Programs.build()
         return self._programs
+
+    @property
+    def skin_drawer(self) -> SkinDrawer:
+        """The skins' GPU buffers and programs in this renderer's context."""
+        if self._skin_drawer is None:
+            self._skin_drawer = SkinDrawer()
+        return self._skin_drawer
 
     def _use_lit(self) -> None:
         if self._programs is not None:
@@ -311,8 +321,9 @@ class Renderer:
                 self._bg_key = key if saved else None
             self._floor_drawn = fkey
         up = view[:3, :3] @ np.array([0.0, 0.0, 1.0])
+        self.up_eye = (float(up[0]), float(up[1]), float(up[2]))
         programs.lit.use()
-        programs.lit.set_float("u_up", *(float(v) for v in up))
+        programs.lit.set_float("u_up", *self.up_eye)
 
     def _unclip(self) -> None:
         GL.glDisable(GL.GL_CLIP_PLANE0)

@@ -22,6 +22,7 @@ Every function here needs a current GL context.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from OpenGL import GL
@@ -219,14 +220,18 @@ def _unsupported(what: str) -> str:
     )
 
 
-def build_program(name: str, vertex: str, fragment: str) -> Program:
-    """Compile and link ``vertex`` + ``fragment``; raises DisplayError (one line) if the
-    context cannot."""
+def build_program(name: str, vertex: str, fragment: str,
+                  attributes: Mapping[str, int] | None = None) -> Program:
+    """Compile and link ``vertex`` + ``fragment``, with the generic vertex ``attributes``
+    (name -> location) bound before linking; raises DisplayError (one line) if the context
+    cannot."""
     vs = _compile(GL.GL_VERTEX_SHADER, vertex, name)
     fs = _compile(GL.GL_FRAGMENT_SHADER, fragment, name)
     prog = GL.glCreateProgram()
     GL.glAttachShader(prog, vs)
     GL.glAttachShader(prog, fs)
+    for attribute, location in (attributes or {}).items():
+        GL.glBindAttribLocation(prog, location, attribute)
     GL.glLinkProgram(prog)
     GL.glDeleteShader(vs)
     GL.glDeleteShader(fs)

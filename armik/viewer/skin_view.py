@@ -8,8 +8,9 @@
   are not drawn: the skin is built around them, so their surfaces and the skin's coincide and
   would z-fight; lines and balls on top of a depth-less shell cannot;
 * skeleton: the model's primitives, no skin, with the same stick skeleton on top.
- The skin is deformed on the CPU (``armik.skin.blend``) only when the pose
-changed, and drawn with GL vertex arrays (one ``glDrawElements``). Models without a given skin
+ The skin is deformed by the GPU (:mod:`armik.viewer.skin_gpu`: static buffers, the
+bones as uniforms), and on the CPU (``armik.skin.blend``) only when a pick needs the
+deformed mesh. Models without a given skin
 get a generated one (``armik.skin.builtin``) the first time they are shown.
 
 Picking: the viewer's own picking of the (possibly hidden) primitives keeps working. On top,
@@ -74,40 +75,93 @@ class SkinHit:
 
 
 class SkinMesh:
-    """One skin and its deformed state, cached by pose. No GL until :meth:`draw`."""
+    """One skin and its pose. No GL until :meth:`draw`.
+
+    :meth:`update` only records the bones' poses; the GPU deforms the mesh when it is drawn
+    with a renderer (:mod:`armik.viewer.skin_gpu`). The CPU-deformed :attr:`positions` and
+    :attr:`normals` (float64, what picking casts against) are computed when first read after
+    a pose or method change, and cached.
+    """
 
     def __init__(self, skin: Skin, colors: np.ndarray | None = None) -> None:
         self.skin = skin
         self.method = skin.method
         self.colors = None if colors is None else np.ascontiguousarray(colors, dtype=np.float32)
         self.faces_gl = np.ascontiguousarray(skin.faces, dtype=np.uint32)
-        self._key: tuple[bytes, SkinMethod] | None = None
-        self.positions: np.ndarray = skin.vertices
-        self.normals: np.ndarray = skin.normals
+        self._key: bytes | None = None
         self.bone_poses: np.ndarray = skin.bind_pose
+        self.skinning: np.ndarray = np.broadcast_to(np.eye(4), skin.bind_pose.shape)
+        self._deformed: tuple[SkinMethod, np.ndarray, np.ndarray] | None = None
+        self.cpu_deforms = 0  # times the mesh was deformed on the CPU
 
     def update(self, poses: Mapping[str, np.ndarray]) -> None:
-        """Deform for the link world poses (only if they or the method changed)."""
-        T = np.stack([poses[b] for b in self.skin.bones])
-        key = (T.tobytes(), self.method)
+        """Follow the link world poses ``poses`` (cheap when they did not change)."""
+        self.set_bones(np.stack([poses[b] for b in self.skin.bones]))
+
+    def set_bones(self, T_world_bones: np.ndarray) -> None:
+        """Pose the skin with its bones' world transforms (B, 4, 4) [m]."""
+        T = np.asarray(T_world_bones, dtype=np.float64)
+        key = T.tobytes()
         if key == self._key:
             return
-        P, N = self.skin.deform(T, self.method)
-        assert N is not None
-        self.positions = np.ascontiguousarray(P)
-        self.normals = np.ascontiguousarray(N)
+        self.skinning = self.skin.skinning_matrices(T)
         self.bone_poses = T
         self._key = key
+        self._deformed = None
+
+    def _cpu(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self._deformed
+        if d is None or d[0] is not self.method:
+            if self._key is None:  # never posed: the bind pose
+                P, N = self.skin.vertices, self.skin.normals
+            else:
+                P, N = self.skin.deform(self.bone_poses, self.method)
+                assert N is not None
+                self.cpu_deforms += 1
+            d = self._deformed = (self.method, np.ascontiguousarray(P), np.ascontiguousarray(N))
+        return d[1], d[2]
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(V, 3) world positions [m] of the deformed skin (CPU, float64)."""
+        return self._cpu()[0]
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(V, 3) unit normals of the deformed skin (CPU, float64)."""
+        return self._cpu()[1]
 
     def draw(
-        self, color: tuple[float, float, float, float] | None = None, alpha: float = 1.0
+        self,
+        color: tuple[float, float, float, float] | None = None,
+        alpha: float = 1.0,
+        renderer: Renderer | None = None,
     ) -> None:
-        """Draw the current deformed mesh (lighting as set by the viewer's renderer) in one
-        ``color``, or with the per-vertex colours when ``color`` is None (and there are some)."""
+        """Draw the mesh at its pose (lit by the viewer's renderer) in one ``color``, or with
+        the per-vertex colours when ``color`` is None (and there are some). With the frame's
+        ``renderer`` the GPU skins it from static buffers; without, it is deformed on the CPU
+        and drawn from client-side arrays."""
         translucent = alpha < 1.0 or (color is not None and color[3] < 1.0)
         GL.glEnable(GL.GL_CULL_FACE)  # the renderer's lit program shades it (no GL_LIGHTING)
         if translucent:
             GL.glDepthMask(GL.GL_FALSE)
+        per_vertex = color is None and self.colors is not None
+        c = None if per_vertex else (color or SKIN_COLOR)
+        try:
+            if renderer is not None:
+                drawer = renderer.skin_drawer
+                if not drawer.draw(self.skin, self.colors, self.method, self.skinning,
+                                   renderer.up_eye, c, alpha):
+                    P, N = self._cpu()
+                    drawer.draw_streamed(self.skin, P, N, self.colors, c, alpha)
+                renderer.use_lit()
+            else:
+                self._draw_client_arrays(c, alpha)
+        finally:
+            GL.glDepthMask(GL.GL_TRUE)
+
+    def _draw_client_arrays(self, color: tuple[float, float, float, float] | None,
+                            alpha: float) -> None:
         GL.glPushClientAttrib(GL.GL_CLIENT_VERTEX_ARRAY_BIT)
         GL.glEnableClientState(GL.GL_VERTEX_ARRAY)
         GL.glEnableClientState(GL.GL_NORMAL_ARRAY)
@@ -121,14 +175,14 @@ class SkinMesh:
         else:
             c = color or SKIN_COLOR
             GL.glColor4f(c[0], c[1], c[2], c[3] * alpha)
+        P, N = self._cpu()
         # float32 for GL (Mesa converts doubles per vertex on every draw); picking keeps float64
-        pos = np.ascontiguousarray(self.positions, np.float32)
-        nrm = np.ascontiguousarray(self.normals, np.float32)
+        pos = np.ascontiguousarray(P, np.float32)
+        nrm = np.ascontiguousarray(N, np.float32)
         GL.glVertexPointer(3, GL.GL_FLOAT, 0, pos)
         GL.glNormalPointer(GL.GL_FLOAT, 0, nrm)
         GL.glDrawElements(GL.GL_TRIANGLES, self.faces_gl.size, GL.GL_UNSIGNED_INT, self.faces_gl)
         GL.glPopClientAttrib()
-        GL.glDepthMask(GL.GL_TRUE)
 
     def pick(self, origin: np.ndarray, direction: np.ndarray) -> SkinHit | None:
         """Cast a world ray at the deformed skin (see the module doc)."""
@@ -244,10 +298,10 @@ class SkinExtension(BaseExtension):
         if mesh is None:
             return
         if self.display is SkinDisplay.SKIN:
-            mesh.draw(self.color, 1.0)
+            mesh.draw(self.color, 1.0, ctx.renderer)
             return
         if self.display is SkinDisplay.BOTH:
-            mesh.draw(self.color, SKIN_ALPHA_OVER_SKELETON)
+            mesh.draw(self.color, SKIN_ALPHA_OVER_SKELETON, ctx.renderer)
         self._draw_sticks(ctx)
 
     def _draw_sticks(self, ctx: ViewerContext) -> None:
@@ -333,12 +387,10 @@ def render_twist_comparison(
     for method in (SkinMethod.LINEAR, SkinMethod.DUAL_QUATERNION):
         mesh = SkinMesh(skin)
         mesh.method = method
-        P, N = skin.deform(T, method)
-        assert N is not None
-        mesh.positions, mesh.normals = np.ascontiguousarray(P), np.ascontiguousarray(N)
-        kept[method.value] = enclosed_volume(P, skin.faces) / v0
+        mesh.set_bones(T)
+        kept[method.value] = enclosed_volume(mesh.positions, skin.faces) / v0
         renderer.begin_frame(cam, half)
-        mesh.draw(SKIN_COLOR)
+        mesh.draw(SKIN_COLOR, renderer=renderer)
         label = "linear blend" if method is SkinMethod.LINEAR else "dual quaternion"
         text.draw(
             [
