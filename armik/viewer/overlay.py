@@ -37,16 +37,17 @@ def _discs(renderer: Any, points: np.ndarray, color: Any, radius_px: float) -> N
     GL.glDisable(GL.GL_CULL_FACE)
     GL.glColor3f(*color[:3])
     ring = np.linspace(0.0, 2.0 * np.pi, 25)
+    rim = np.stack([np.cos(ring), np.sin(ring)], axis=1)
+    tris = []
     for p in np.asarray(points, dtype=np.float64).reshape(-1, 3):
         depth = float((p - cam.eye) @ cam.forward)
         if depth <= cam.near:
             continue
         r = radius_px / cam.pixels_per_metre(depth, size)
-        GL.glBegin(GL.GL_TRIANGLE_FAN)
-        GL.glVertex3f(*p)
-        for a in ring:
-            GL.glVertex3f(*(p + r * (np.cos(a) * cam.right + np.sin(a) * cam.up)))
-        GL.glEnd()
+        edge = p + r * (rim[:, :1] * cam.right + rim[:, 1:] * cam.up)
+        tris.append(np.stack([np.broadcast_to(p, (24, 3)), edge[:-1], edge[1:]], axis=1))
+    if tris:
+        renderer.stream.draw(GL.GL_TRIANGLES, np.concatenate(tris).reshape(-1, 3))
     GL.glEnable(GL.GL_DEPTH_TEST)
 
 

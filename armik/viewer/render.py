@@ -27,6 +27,7 @@ from armik.viewer.primitives import MESHES, geometry_corners_world, level_for, s
 from armik.viewer.shaders import Programs
 from armik.viewer.skin_gpu import SkinDrawer
 from armik.viewer.targets import SceneTarget, ShadowTarget
+from armik.viewer.vertices import VertexStream
 
 # Background and floor colours survive H.264's yuv420p round trip exactly (flat areas of
 # most other colours come back off by one level, which is most of a video's error).
@@ -187,6 +188,7 @@ class Renderer:
         self.background_draws = 0  # times begin_frame drew the floor (not copied it)
         self.up_eye = (0.0, 0.0, 1.0)  # world up in eye space, this frame (the lit programs')
         self._skin_drawer: SkinDrawer | None = None
+        self.stream = VertexStream()  # per-frame lines, quads and discs (no immediate mode)
 
     # ------------------------------------------------------------------ setup
     def _mesh_list(self, name: str) -> int:
@@ -531,10 +533,8 @@ class Renderer:
         prog.set_float("u_strength", SHADOW_STRENGTH)
         GL.glBlendFunc(GL.GL_ZERO, GL.GL_ONE_MINUS_SRC_ALPHA)
         x0, y0, x1, y1 = frame.footprint
-        GL.glBegin(GL.GL_QUADS)
-        for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
-            GL.glVertex3f(x, y, z)
-        GL.glEnd()
+        quad = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]])
+        self.stream.draw(GL.GL_TRIANGLE_FAN, quad)
         GL.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)
         GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
 
@@ -591,14 +591,15 @@ class Renderer:
         GL.glUseProgram(0)
         self._on_top(True)
         GL.glLineWidth(2.0)
-        GL.glBegin(GL.GL_LINES)
+        rgb = ((1, 0.25, 0.25), (0.3, 1, 0.3), (0.35, 0.5, 1))
+        pts, cols = [], []
         for T in frames:
             o = T[:3, 3]
-            for k, col in enumerate(((1, 0.25, 0.25), (0.3, 1, 0.3), (0.35, 0.5, 1))):
-                GL.glColor3f(*col)
-                GL.glVertex3f(*o)
-                GL.glVertex3f(*(o + length * T[:3, k]))
-        GL.glEnd()
+            for k, col in enumerate(rgb):
+                pts += [o, o + length * T[:3, k]]
+                cols += [(*col, 1.0)] * 2
+        if pts:
+            self.stream.draw(GL.GL_LINES, np.array(pts), np.array(cols))
         GL.glLineWidth(1.0)
         self._off_top()
         self._use_lit()
@@ -612,11 +613,7 @@ class Renderer:
         self._on_top(on_top)
         GL.glLineWidth(width)
         GL.glColor4f(*color) if len(color) == 4 else GL.glColor3f(*color)
-        GL.glBegin(GL.GL_LINES)
-        for a, b in np.asarray(segments, dtype=np.float64).reshape(-1, 2, 3):
-            GL.glVertex3f(*a)
-            GL.glVertex3f(*b)
-        GL.glEnd()
+        self.stream.draw(GL.GL_LINES, np.asarray(segments, dtype=np.float64).reshape(-1, 3))
         GL.glLineWidth(1.0)
         self._off_top()
         self._use_lit()
