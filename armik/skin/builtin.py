@@ -41,6 +41,22 @@ from armik.skin.weights import automatic_weights, box_distances, weights_from_di
 F64 = NDArray[np.float64]
 
 _BOX_ROUNDNESS = 0.35  # superellipsoid exponent for boxes (1 = ellipsoid, -> 0 = box)
+#: Tessellation follows size: a part of radius r on a model of size S gets about
+#: ``_DETAIL * r / S`` vertices around (even, at least ``_MIN_AROUND``, at most the skin's
+#: ``around``): with the whole model ~400 px tall on screen (its default view), edges of
+#: ~4 px (2 pi * 400 / 4 ~ 630). An eye, a nail or a finger of a full figure is then not
+#: hundreds of sub-pixel triangles (llvmpipe pays per triangle), while the large parts keep
+#: the full ``around``.
+_DETAIL = 630.0
+_MIN_AROUND = 8
+
+
+def _around_for(radius: float, size: float, most: int, least: int = _MIN_AROUND) -> int:
+    """Vertices around a part of ``radius`` [m] on a model of ``size`` [m] (see _DETAIL)."""
+    if size <= 0.0:
+        return most
+    n = 2 * round(0.5 * _DETAIL * radius / size)
+    return int(min(most, max(least, n)))
 
 
 def _flat(g: Geometry) -> bool:
@@ -91,7 +107,7 @@ def _chains(model: SkinnableModel, kids: dict[str, list[JointSpec]]) -> list[lis
 
 def _chain_tube(model: SkinnableModel, chain: list[str], kids: dict[str, list[JointSpec]],
                 poses: dict[str, F64], segments: dict[str, tuple[F64, F64]],
-                around: int) -> TriMesh:
+                around: int, size: float) -> TriMesh:
     """One tube through the chain's bone segments (joint to joint), out to the next joint."""
     by_name = {link.name: link for link in model.links}
     points: list[F64] = []
@@ -123,7 +139,16 @@ def _chain_tube(model: SkinnableModel, chain: list[str], kids: dict[str, list[Jo
             rads[-1] = max(rads[-1], r)
     if len(pts) < 2:  # a chain without length: a ball
         return superellipsoid((rads[0],) * 3, T=_translation(pts[0]))
-    return tube(np.array(pts), np.array(rads), around=around)
+    return _sized_tube(np.array(pts), np.array(rads), around, size)
+
+
+def _sized_tube(points: F64, radii: F64, around: int, size: float) -> TriMesh:
+    """A tube whose vertices around follow its largest radius (see _DETAIL), with rings as
+    far apart along it as around it (half the mean radius at 16 around) and caps of
+    rings in proportion."""
+    n = _around_for(float(np.max(radii)), size, around)
+    return tube(points, radii, around=n, spacing=8.0 * float(np.mean(radii)) / n,
+                cap_rings=max(2, n // 4))
 
 
 def _fill(values: list[float | None], default: float) -> list[float]:
@@ -142,15 +167,17 @@ def _translation(p: F64) -> F64:
     return T
 
 
-def _blob(g: Geometry, T_world_link: F64, around: int) -> TriMesh:
+def _blob(g: Geometry, T_world_link: F64, around: int, size: float) -> TriMesh:
     if is_elongated(g) and not _flat(g) and g.shape in (ShapeKind.CAPSULE, ShapeKind.CYLINDER):
         a, b = (apply_transform(T_world_link, p) for p in axis_segment(g))
-        return tube(np.array([a, b]), np.full(2, tube_radius(g)), around=around)
+        return _sized_tube(np.array([a, b]), np.full(2, tube_radius(g)), around, size)
     h = half_extents(g)
     exponent = _BOX_ROUNDNESS if g.shape in (ShapeKind.BOX, ShapeKind.CYLINDER) else 1.0
     scale = 1.08 if g.shape is ShapeKind.BOX else 1.0
-    return superellipsoid(h * scale, exponent=exponent, around=around + 8,
-                          rings=max(8, around // 2 + 4), T=T_world_link @ geometry_transform(g))
+    n = _around_for(float(np.max(h)), size, around + 8, least=_MIN_AROUND + 2)
+    return superellipsoid(h * scale, exponent=exponent, around=n,
+                          rings=max(8, around // 2 + 4) if n >= around + 8 else max(6, n // 2),
+                          T=T_world_link @ geometry_transform(g))
 
 
 #: Most vertices a generated skin may have (the humanoid's has about 10,000): every tube and
@@ -174,15 +201,19 @@ def generate_skin(model: SkinnableModel, *, method: SkinMethod = SkinMethod.LINE
     parts: list[tuple[TriMesh, list[str]]] = []
     in_chain: set[str] = set()
     segments = {n: (seg_a[i], seg_b[i]) for i, n in enumerate(names)}
+    ends = np.concatenate([np.reshape(seg_a, (-1, 3)), np.reshape(seg_b, (-1, 3))])
+    size = float(np.max(np.ptp(ends, axis=0))) if len(ends) else 0.0  # [m] the model's extent
     for chain in _chains(model, kids):
         in_chain.update(chain)
         allowed = chain + ([parent[chain[0]]] if chain[0] in parent else [])
-        parts.append((_chain_tube(model, chain, kids, poses, segments, around), allowed))
+        parts.append((_chain_tube(model, chain, kids, poses, segments, around, size),
+                      allowed))
     for link in model.links:
         if link.name in in_chain:
             continue
         allowed = [link.name] + ([parent[link.name]] if link.name in parent else [])
-        parts.extend((_blob(g, poses[link.name], around), allowed) for g in link.geometry)
+        parts.extend((_blob(g, poses[link.name], around, size), allowed)
+                     for g in link.geometry)
     if not parts:
         raise ValueError(f"model '{model.name}' has no geometry to build a skin from")
     n_vertices = sum(m.n_vertices for m, _ in parts)

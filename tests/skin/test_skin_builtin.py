@@ -189,3 +189,29 @@ def test_builtin_humanoid_skin_keeps_the_colours_of_its_face_and_hair():
     assert dark.sum() >= 8  # two pupils
     assert np.all((colors >= -1e-9) & (colors <= 1.0 + 1e-9))  # weights sum to 1 (1e-12)
     np.testing.assert_allclose(colors[:, 3], 1.0)
+
+
+def test_tessellation_follows_the_size_of_each_part():
+    """A full figure's eyes and fingers are not hundreds of sub-pixel triangles (llvmpipe pays
+    per triangle): at the default view of the humanoid most triangles cover over a pixel,
+    while its largest parts keep the full 16 / 24 vertices around."""
+    import armik
+    from armik.skin import builtin as b
+    from armik.viewer.offscreen import default_camera
+
+    assert b._around_for(0.06, 1.8, 16) == 16  # a leg of a 1.8 m figure: full
+    assert b._around_for(0.0095, 1.8, 16) == b._MIN_AROUND  # its finger: the least
+    assert b._around_for(0.01, 0.3, 16) == 16  # the same finger on a hand model: full
+    assert b._around_for(0.02, 0.0, 16) == 16  # no size: full
+    assert all(b._around_for(r, 1.0, 16) % 2 == 0 for r in np.linspace(0.001, 0.05, 40))
+    model = armik.load_model("humanoid")
+    skin = b.builtin_skin(model)
+    size = (960, 540)
+    cam = default_camera(model, size)
+    P = np.array([cam.project(p, size)[:2] for p in skin.vertices])
+    e1 = P[skin.faces[:, 1]] - P[skin.faces[:, 0]]
+    e2 = P[skin.faces[:, 2]] - P[skin.faces[:, 0]]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])  # [px^2]
+    assert np.median(area) > 1.5  # it was 0.32 px^2 with 16 around everywhere
+    assert np.mean(area < 1.0) < 0.4  # and 61 % of the triangles covered under a pixel
+    assert len(skin.faces) < 18000  # (25184 then)
