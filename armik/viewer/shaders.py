@@ -2,9 +2,10 @@
 
 The programs read the fixed-function inputs (``gl_Vertex``, ``gl_Normal``, ``gl_Color``, the
 modelview / projection / normal matrices and ``gl_FrontMaterial.emission``), so the display
-lists and vertex arrays the renderer and the skin view already submit are drawn by them
-unchanged. Colours come in as sRGB (as a model file gives them), are lit in linear light and
-leave gamma-encoded again; the framebuffer holds sRGB values.
+lists and vertex buffers the renderer submits are drawn by them unchanged. The skin has its
+own vertex shader (skinning on the GPU, :mod:`armik.viewer.skin_gpu`) in front of
+:data:`LIT_FRAGMENT`. Colours come in as sRGB (as a model file gives them), are lit in linear
+light and leave gamma-encoded again; the framebuffer holds sRGB values.
 
 * ``LIT``: per-pixel lighting with three lights fixed to the camera (key from the upper left,
   a cool fill from the right, a rim from behind that outlines silhouettes), a sky / ground
