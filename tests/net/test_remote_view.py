@@ -77,3 +77,52 @@ def test_mirror_remote_with_its_window(planar_cfg, serve):
         assert rc == 0, m.text()
         assert saw_torque, m.text()
         wait_for(lambda: not any(bus.servo(i).torque_on for i in IDS), 30, "torque off at exit")
+
+
+def test_the_viewer_on_a_served_arm_calls_gl_only_from_its_own_thread(planar_cfg, serve,
+                                                                       monkeypatch):
+    """The windowed mirror on a served arm in one process: Zenoh's callback threads and the
+    heartbeat run beside the viewer while it draws; every GL call (armik's and imgui's, both
+    through PyOpenGL) must come from the thread that made the context, or the driver's state
+    can be corrupted (suspect (c) of the mirror --remote SIGSEGV)."""
+    import threading
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
+    from armik.viewer.window import prepare_gl_platform
+
+    prepare_gl_platform()
+    from OpenGL import GL
+
+    from armik.viewer.app import ViewerApp
+
+    main = threading.get_ident()
+    calls = {"main": 0}
+    off: list[tuple[str, str]] = []
+
+    def watch(name, real):
+        def wrapped(*args, **kwargs):
+            if threading.get_ident() == main:
+                calls["main"] += 1
+            else:
+                off.append((name, threading.current_thread().name))
+            return real(*args, **kwargs)
+        return wrapped
+
+    for name in dir(GL):
+        fn = getattr(GL, name)
+        if name.startswith("gl") and callable(fn):
+            monkeypatch.setattr(GL, name, watch(name, fn))
+    bus = sim_for(planar_cfg)
+    model = armik.load_model("planar3")
+    with served(serve(bus)) as (_, ep), RemoteArm(ep) as arm:
+        link = RemoteLink(arm, [0, 1, 2], model.dof)
+        ext = MirrorExtension(link, on_ready=link.start)
+        states = arm._states
+        with ViewerApp([model], link=link, extensions=[ext]) as app:
+            app.keep_pixels = True
+            for _ in range(30):
+                app.frame(1 / 60)
+            wait_for(lambda: (app.frame(1 / 60) or True) and arm._states > states + 50, 60,
+                     "state samples arriving while the window draws")
+    assert calls["main"] > 1000  # the watch sees the viewer's calls
+    assert off == []
