@@ -163,8 +163,7 @@ class SkinDrawer:
         self._buffers: dict[int, tuple[Skin, _Buffers]] = {}
         self._programs: dict[tuple[SkinMethod, int], Program | None] = {}
         self._limit: dict[SkinMethod, int] = {}
-        self._stream = 0  # the CPU path's streamed positions and normals
-        self._stream_size = 0
+        self._stream = 0  # the CPU path's streamed positions, normals and colours
 
     # ------------------------------------------------------------------ GL objects
     def _buffers_for(self, skin: Skin, colors: np.ndarray | None) -> _Buffers:
@@ -198,7 +197,7 @@ class SkinDrawer:
         size = -(-max(1, n_bones) // 16) * 16
         if n_bones > limit:
             return None
-        size = min(size, max(n_bones, limit))
+        size = min(size, limit)  # >= n_bones
         key = (method, size)
         if key not in self._programs:
             from armik.errors import DisplayError
