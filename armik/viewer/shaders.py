@@ -2,9 +2,10 @@
 
 The programs read the fixed-function inputs (``gl_Vertex``, ``gl_Normal``, ``gl_Color``, the
 modelview / projection / normal matrices and ``gl_FrontMaterial.emission``), so the display
-lists and vertex arrays the renderer and the skin view already submit are drawn by them
-unchanged. Colours come in as sRGB (as a model file gives them), are lit in linear light and
-leave gamma-encoded again; the framebuffer holds sRGB values.
+lists and vertex buffers the renderer submits are drawn by them unchanged. The skin has its
+own vertex shader (skinning on the GPU, :mod:`armik.viewer.skin_gpu`) in front of
+:data:`LIT_FRAGMENT`. Colours come in as sRGB (as a model file gives them), are lit in linear
+light and leave gamma-encoded again; the framebuffer holds sRGB values.
 
 * ``LIT``: per-pixel lighting with three lights fixed to the camera (key from the upper left,
   a cool fill from the right, a rim from behind that outlines silhouettes), a sky / ground
@@ -22,6 +23,7 @@ Every function here needs a current GL context.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from OpenGL import GL
@@ -219,14 +221,18 @@ def _unsupported(what: str) -> str:
     )
 
 
-def build_program(name: str, vertex: str, fragment: str) -> Program:
-    """Compile and link ``vertex`` + ``fragment``; raises DisplayError (one line) if the
-    context cannot."""
+def build_program(name: str, vertex: str, fragment: str,
+                  attributes: Mapping[str, int] | None = None) -> Program:
+    """Compile and link ``vertex`` + ``fragment``, with the generic vertex ``attributes``
+    (name -> location) bound before linking; raises DisplayError (one line) if the context
+    cannot."""
     vs = _compile(GL.GL_VERTEX_SHADER, vertex, name)
     fs = _compile(GL.GL_FRAGMENT_SHADER, fragment, name)
     prog = GL.glCreateProgram()
     GL.glAttachShader(prog, vs)
     GL.glAttachShader(prog, fs)
+    for attribute, location in (attributes or {}).items():
+        GL.glBindAttribLocation(prog, location, attribute)
     GL.glLinkProgram(prog)
     GL.glDeleteShader(vs)
     GL.glDeleteShader(fs)
