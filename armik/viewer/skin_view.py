@@ -112,12 +112,13 @@ class SkinMesh:
     def _cpu(self) -> tuple[np.ndarray, np.ndarray]:
         d = self._deformed
         if d is None or d[0] is not self.method:
+            N: np.ndarray | None
             if self._key is None:  # never posed: the bind pose
                 P, N = self.skin.vertices, self.skin.normals
             else:
                 P, N = self.skin.deform(self.bone_poses, self.method)
-                assert N is not None
                 self.cpu_deforms += 1
+            assert N is not None
             d = self._deformed = (self.method, np.ascontiguousarray(P), np.ascontiguousarray(N))
         return d[1], d[2]
 
