@@ -284,10 +284,16 @@ def rotation_angle_many(R: F64) -> F64:
     return out
 
 
+#: [rad] from pi within which log_so3_many takes the quaternion route: the arctan2 route's
+#: error grows as pi is approached (1.0e-12 rad at 1.3e-4 rad from pi, which hypothesis found
+#: past the batch test's 1e-12; 1.7e-13 at 1e-3, 1.3e-15 at 1e-2).
+NEAR_PI_BATCH = 1e-3
+
+
 def log_so3_many(R: F64) -> F64:
     """Principal rotation vectors ``(M, 3)`` [rad] of matrices ``(M, 3, 3)``.
 
-    Rows within 1e-4 rad of pi go through :func:`log_so3` (the quaternion route).
+    Rows within :data:`NEAR_PI_BATCH` of pi go through :func:`log_so3` (the quaternion route).
     """
     m = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
     v = 0.5 * np.stack((m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0],
@@ -297,6 +303,6 @@ def log_so3_many(R: F64) -> F64:
     small = sin < 1e-12
     scale = np.where(small, 1.0, theta / np.where(small, 1.0, sin))
     out: F64 = v * scale[:, None]
-    for i in np.flatnonzero(theta > np.pi - 1e-4):
+    for i in np.flatnonzero(theta > np.pi - NEAR_PI_BATCH):
         out[i] = log_so3(m[i])
     return out
