@@ -157,6 +157,7 @@ def test_a_client_killed_mid_stream_makes_the_arm_hold_then_torque_off(planar_cf
                      or m.p.poll() is not None, 90, "motion")
             assert m.p.poll() is None, m.text()
             m.p.kill()
+            at_kill = bus.servo(1).read_register("Present Position")
             m.p.wait(timeout=10)
         srv.wait_line(lambda s: "silent for more than 0.5 s: holding the pose" in s, 60,
                       "the hold")
@@ -166,9 +167,13 @@ def test_a_client_killed_mid_stream_makes_the_arm_hold_then_torque_off(planar_cf
         assert at_hold < tick(90) - 20  # killed on the way
         wait_for(lambda: not any(torque(bus)), 60, "torque off after the watchdog")
         assert time.monotonic() - t_hold > 1.0  # off only after --watchdog (2 s) of holding
-        # held where it stood: the goal is the present pose of the hold, not the client's 90 deg
+        # held where it stood: the goal is the present pose of the hold, not the client's 90 deg.
+        # The servo moved up from the kill to the hold, and the test read ``at_hold`` after the
+        # server's line (on a loaded host the servo was then still braking past the hold: 13
+        # ticks beside two hogs), so the hold lies between the two readings; then it settles.
         held = goals(bus)[0]
-        assert abs(held - at_hold) <= 10, (held, at_hold)
+        assert at_kill - 10 <= held <= at_hold + 10, (at_kill, held, at_hold)
+        assert held < tick(90) - 20
         assert abs(bus.servo(1).read_register("Present Position") - held) <= 10
         assert srv.p.poll() is None, srv.text()
 
