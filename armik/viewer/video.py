@@ -175,21 +175,21 @@ class VideoWriter:
         if exc_type is not None or self.frames == 0:
             self._kill()  # interrupted, failed, or nothing to show: no file
             return
+        # One guard from ffmpeg's finish to the rename: a signal anywhere in it (while ffmpeg
+        # finishes the file, between its exit and the rename, between the mode copy and the
+        # rename) stops ffmpeg and removes its file; a failed ffmpeg or rename too (a signal
+        # just after ffmpeg's exit once left the temporary file beside the target).
         try:
             status = self._finish()
-        except BaseException:  # a signal while ffmpeg finishes the file: ffmpeg and no file
-            self._kill()
-            raise
-        if status != 0:
-            raise self._failure(status)
-        self._proc = None
-        if self._log is not None:
-            self._log.close()
-            self._log = None
-        try:
+            if status != 0:
+                raise self._failure(status)
+            self._proc = None
+            if self._log is not None:
+                self._log.close()
+                self._log = None
             self._target.commit()
-        except BaseException:  # an OutputError, or a signal between the mode copy and rename
-            self._target.discard()
+        except BaseException:
+            self._kill()
             raise
 
 

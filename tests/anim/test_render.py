@@ -311,5 +311,8 @@ def test_sigterm_while_encoding_or_finishing_leaves_no_file(tmp_path, fraction):
     else:
         assert proc.returncode == 130, f"exit {proc.returncode}:\n" + "\n".join(lines)
         assert [ln for ln in lines if not ln.startswith("render ")] == ["armik: interrupted"]
-        assert "wrote" not in stdout and out.read_bytes() == b"old"
+        assert "wrote" not in stdout
+        # the old file, or (the signal came after the rename) the whole new one: never a part
+        kept = out.read_bytes()
+        assert kept == b"old" or (fraction == 1.0 and kept[4:8] == b"ftyp"), kept[:16]
     assert [p.name for p in tmp_path.iterdir()] == ["snake.mp4"]

@@ -74,6 +74,37 @@ def test_an_interrupt_while_ffmpeg_finishes_stops_it_and_leaves_no_file(tmp_path
     assert out.read_bytes() == b"old"
 
 
+def test_an_interrupt_after_ffmpeg_finished_and_before_the_rename_leaves_no_file(tmp_path):
+    """A signal in the instants between ffmpeg's exit and the rename (here: as its log is
+    closed) removes the finished temporary file and keeps the old one: render beside two CPU
+    hogs once left ``.v.<hex>.partial.mp4`` beside its target."""
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"old")
+    w = VideoWriter(out, (64, 48))
+
+    class Log:
+        def __init__(self, real):
+            self.real, self.closes = real, 0
+
+        def close(self):
+            self.closes += 1
+            if self.closes == 1:
+                raise KeyboardInterrupt
+            self.real.close()
+
+        def __getattr__(self, name):
+            return getattr(self.real, name)
+
+    with pytest.raises(KeyboardInterrupt):
+        with w:
+            for k in range(5):
+                w.write(_frame(10 * k))
+            log = w._log = Log(w._log)
+    assert log.closes == 2 and log.real.closed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+    assert out.read_bytes() == b"old"
+
+
 def test_video_writer_refuses_odd_sizes_and_missing_folders(tmp_path):
     with pytest.raises(armik.ArmikError, match="must be even"), VideoWriter(tmp_path / "a.mp4",
                                                                             (63, 48)):
