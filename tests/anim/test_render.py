@@ -215,7 +215,7 @@ def test_render_stops_on_a_signal_leaving_no_file(tmp_path, signame):
         proc.kill()
         proc.wait()
     lines = [first.strip(), *stderr.strip().splitlines()]
-    assert proc.returncode == 130, (proc.returncode, lines)
+    assert proc.returncode == 130, f"exit {proc.returncode}:\n" + "\n".join(lines)
     assert [ln for ln in lines if not ln.startswith("render ")] == ["armik: interrupted"]
     assert "wrote" not in stdout
     assert out.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["snake.mp4"]
