@@ -74,12 +74,15 @@ _KERNEL_FILE = Path(__file__).with_name("jitkernel.py")
 
 
 def _stamp() -> dict[str, Any]:
-    """What a compile is valid for: the kernel source's size and time, numba's version and
-    this Python (raises when numba is not installed)."""
+    """What a compile is valid for: the sources' sizes and times (the kernels and the scalar
+    helpers they compile), numba's version and this Python (raises when numba is not installed)."""
     from importlib import metadata  # here: it takes ~10 ms to import
 
-    st = _KERNEL_FILE.stat()
-    return {"source": [st.st_size, st.st_mtime_ns], "numba": metadata.version("numba"),
+    # the kernels, and the float path's scalar helpers they compile (kernel.py, so3.py)
+    stats = [f.stat() for f in (_KERNEL_FILE, _KERNEL_FILE.with_name("kernel.py"),
+                                _KERNEL_FILE.with_name("so3.py"))]
+    return {"source": [[st.st_size, st.st_mtime_ns] for st in stats],
+            "numba": metadata.version("numba"),
             "python": sys.implementation.cache_tag,
             "cache": os.environ.get("NUMBA_CACHE_DIR", "")}
 

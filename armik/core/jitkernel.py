@@ -36,12 +36,15 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from armik.core import kernel as _kernel
+from armik.core import so3 as _so3
+from armik.core.kernel import K_BALL, K_FREE, K_PRISMATIC, K_REVOLUTE
+
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 B1 = NDArray[Any]  # 0/1 flags: bool, or int64 in the packed arrays
 
 
-K_FIXED, K_REVOLUTE, K_PRISMATIC, K_BALL, K_FREE = 0, 1, 2, 3, 4
 T_PIN, T_ORIENT, T_AIM, T_POSTURE = 0, 1, 2, 3
 TWO_PI = 2.0 * math.pi
 PI = math.pi
@@ -63,25 +66,11 @@ def _jit(fn: _F) -> _F:
                                boundscheck=False)(fn))
 
 
-@_jit
-def _ab(t2: float) -> tuple[float, float]:
-    """(sin t / t, (1 - cos t) / t^2) for t2 = t^2 (kernel._ab)."""
-    if t2 < 1e-12:
-        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0
-    t = math.sqrt(t2)
-    h = math.sin(0.5 * t)
-    return math.sin(t) / t, 2.0 * h * h / t2
-
-
-@_jit
-def _c(t2: float) -> float:
-    """(t - sin t) / t^3 for t2 = t^2 (kernel._c)."""
-    if t2 < 1.0:
-        return (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0 * (1.0 - t2 / 110.0 * (
-            1.0 - t2 / 156.0 * (1.0 - t2 / 210.0 * (1.0 - t2 / 272.0 * (
-                1.0 - t2 / 342.0)))))))) / 6.0
-    t = math.sqrt(t2)
-    return (t - math.sin(t)) / (t2 * t)
+# The scalar helpers of the float path, compiled as they are (one definition each).
+_ab = _jit(_kernel._ab)  # (sin t / t, (1 - cos t) / t^2) for t2 = t^2
+_c = _jit(_kernel._c)  # (t - sin t) / t^3 for t2 = t^2
+_quat9 = _jit(_so3.quat9)  # Shepperd's quaternion of nine floats
+_rotvec3 = _jit(_so3.rotvec3)  # a unit quaternion's principal rotation vector
 
 
 @_jit
@@ -170,31 +159,10 @@ def forward(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64, q: F6
 
 @_jit
 def _log(M: F64, out: F64) -> None:
-    """Write the principal rotation vector of M into out (so3.log9: Shepperd's quaternion,
-    then its rotation vector)."""
-    m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
-    m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
-    m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        w, x, y, z = 1.0 + tr, m21 - m12, m02 - m20, m10 - m01
-    elif m00 >= m11 and m00 >= m22:
-        w, x, y, z = m21 - m12, 1.0 + m00 - m11 - m22, m01 + m10, m02 + m20
-    elif m11 >= m22:
-        w, x, y, z = m02 - m20, m01 + m10, 1.0 - m00 + m11 - m22, m12 + m21
-    else:
-        w, x, y, z = m10 - m01, m02 + m20, m12 + m21, 1.0 - m00 - m11 + m22
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    w, x, y, z = w / n, x / n, y / n, z / n
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 / max(w, 1e-300) if s < 1e-12 else 2.0 * math.atan2(s, w) / s
-    out[0] = k * x
-    out[1] = k * y
-    out[2] = k * z
+    """Write the principal rotation vector of M into out (so3.log9)."""
+    w, x, y, z = _quat9(M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2],
+                        M[2, 0], M[2, 1], M[2, 2])
+    out[0], out[1], out[2] = _rotvec3(w, x, y, z)
 
 
 @_jit
@@ -598,6 +566,16 @@ def _ik_step(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
 
 
 @_jit
+def _work(nl: int, nt: int, rows: int, nc: int, q: F64) -> tuple[F64, ...]:
+    """The LM loops' work arrays for ``nl`` links, ``nt`` tasks, ``rows`` error rows and
+    ``nc`` columns: FK (R, p), errors e and per-task err2 of the current q, the same for a
+    trial q, then J and the trial q."""
+    return (np.empty((nl, 3, 3)), np.empty((nl, 3)), np.empty(rows), np.empty(nt),
+            np.empty((nl, 3, 3)), np.empty((nl, 3)), np.empty(rows), np.empty(nt),
+            np.empty((rows, nc)), np.empty_like(q))
+
+
+@_jit
 def _attempt(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
             tkind: I64, tlink: I64, trow: I64, tw: F64, tsw: F64, tvec: F64, ttarget: F64,
             trot: F64, tref: F64, tpsw: F64, wrapq: B1,
@@ -612,19 +590,8 @@ def _attempt(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
     return]; ``best_q`` (in/out) the best q so far (kept by every accepted step that beats
     it). q is left at the attempt's last accepted q. Returns CONVERGED, SPENT, STALLED or
     RESTART."""
-    nl = jkind.shape[0] + 1
-    nt = tkind.shape[0]
-    nc = qcols.shape[0]
-    R = np.empty((nl, 3, 3))
-    p = np.empty((nl, 3))
-    e = np.empty(rows)
-    err2 = np.empty(nt)
-    R2 = np.empty((nl, 3, 3))
-    p2 = np.empty((nl, 3))
-    e2 = np.empty(rows)
-    err22 = np.empty(nt)
-    J = np.empty((rows, nc))
-    qn = np.empty_like(q)
+    R, p, e, err2, R2, p2, e2, err22, J, qn = _work(jkind.shape[0] + 1, tkind.shape[0],
+                                                    rows, qcols.shape[0], q)
     E, _Et, worst = evaluate(jkind, jpar, jqi, jt, jrot, jax, tkind, tlink, trow, tw, tsw, tvec,
                              ttarget, trot, tref, tpsw, wrapq, q, R, p, e, err2)
     it = int(state[0])
@@ -690,19 +657,8 @@ def _polish(jkind: I64, jpar: I64, jqi: I64, jt: F64, jrot: F64, jax: F64,
     mu E_targets, a step kept when it lowers E; ends within tol2, after four failures in a row
     or ``iterations``. q (in/out) ends at the last kept q; state <- [E, max err2] of it.
     Returns the iterations run."""
-    nl = jkind.shape[0] + 1
-    nt = tkind.shape[0]
-    nc = qcols.shape[0]
-    R = np.empty((nl, 3, 3))
-    p = np.empty((nl, 3))
-    e = np.empty(rows)
-    err2 = np.empty(nt)
-    R2 = np.empty((nl, 3, 3))
-    p2 = np.empty((nl, 3))
-    e2 = np.empty(rows)
-    err22 = np.empty(nt)
-    J = np.empty((rows, nc))
-    qn = np.empty_like(q)
+    R, p, e, err2, R2, p2, e2, err22, J, qn = _work(jkind.shape[0] + 1, tkind.shape[0],
+                                                    rows, qcols.shape[0], q)
     E, e_t, worst = evaluate(jkind, jpar, jqi, jt, jrot, jax, tkind, tlink, trow, tw, tsw, tvec,
                             ttarget, trot, tref, tpsw, wrapq, q, R, p, e, err2)
     mu = MU_MIN

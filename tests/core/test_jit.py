@@ -248,7 +248,7 @@ def test_auto_waits_for_the_time_spent_and_a_recorded_compile(kn, tmp_path):
     assert loader.get() is None
     loader.count(0.6)
     assert loader.get() is not None and loader.kernels is not None
-    assert json.loads(marker.read_text())["source"][0] == (ROOT / "armik/core/jitkernel.py"
+    assert json.loads(marker.read_text())["source"][0][0] == (ROOT / "armik/core/jitkernel.py"
                                                           ).stat().st_size
 
 
