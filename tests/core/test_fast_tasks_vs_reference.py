@@ -25,6 +25,34 @@ from armik.errors import IKError
 from tests.helpers.strategies import models
 
 
+def stiffened(model, data):
+    """``model`` with a drawn stiffness on every joint (its columns are then scaled)."""
+    stiff = data.draw(st.lists(st.floats(0.05, 50.0), min_size=len(model.spec.joints),
+                               max_size=len(model.spec.joints)))
+    return armik.Model(replace(model.spec, joints=tuple(
+        replace(j, stiffness=s) for j, s in zip(model.spec.joints, stiff))))
+
+
+def draw_tasks(model, data, rng, max_tasks):
+    """1..``max_tasks`` tasks of every kind (Pin, Orient, Aim, Posture) on drawn links."""
+    kinds = data.draw(st.lists(st.sampled_from(["pin", "orient", "aim", "posture"]),
+                               min_size=1, max_size=max_tasks))
+    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=len(kinds),
+                               max_size=len(kinds)))
+    return _random_tasks(model, rng, kinds, links)
+
+
+def draw_q(model, data, rng, at_limits=True):
+    """A q within the limits; with ``at_limits``, maybe some entries exactly at a limit, as
+    after earlier steps."""
+    q = rng.uniform(model.limits.lower, model.limits.upper)
+    if at_limits and data.draw(st.booleans()):
+        pick = rng.random(model.dof) < 0.4
+        q[pick] = np.where(rng.random(model.dof) < 0.5, model.limits.lower,
+                           model.limits.upper)[pick]
+    return q
+
+
 def _random_tasks(model, rng, kinds, links):
     poses = model.forward(rng.uniform(model.limits.lower, model.limits.upper))
     tasks = []
@@ -48,21 +76,10 @@ def _random_tasks(model, rng, kinds, links):
 def test_fast_task_step_equals_the_reference_step_on_random_trees_and_mixes(model, data):
     seed = data.draw(st.integers(0, 2**31))
     if data.draw(st.booleans()):  # joint stiffness: the columns are scaled
-        stiff = data.draw(st.lists(st.floats(0.05, 50.0), min_size=len(model.spec.joints),
-                                   max_size=len(model.spec.joints)))
-        model = armik.Model(replace(model.spec, joints=tuple(
-            replace(j, stiffness=s) for j, s in zip(model.spec.joints, stiff))))
-    kinds = data.draw(st.lists(st.sampled_from(["pin", "orient", "aim", "posture"]),
-                               min_size=1, max_size=4))
-    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=len(kinds),
-                               max_size=len(kinds)))
+        model = stiffened(model, data)
     rng = np.random.default_rng(seed)
-    tasks = _random_tasks(model, rng, kinds, links)
-    q = rng.uniform(model.limits.lower, model.limits.upper)
-    if data.draw(st.booleans()):  # some entries exactly at a limit, as after earlier steps
-        pick = rng.random(model.dof) < 0.4
-        q[pick] = np.where(rng.random(model.dof) < 0.5, model.limits.lower,
-                           model.limits.upper)[pick]
+    tasks = draw_tasks(model, data, rng, 4)
+    q = draw_q(model, data, rng)
     assert supports(model, tasks)
     fast, slow = FastTaskProblem(model, tasks), TaskProblem(model, tasks)
     fev, sev = fast.evaluate(q.tolist()), slow.evaluate(q.tolist())

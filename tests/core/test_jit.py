@@ -26,7 +26,7 @@ from armik.core.spec import JointKind
 from armik.core.taskproblem import TaskProblem
 from armik.errors import IKError, UnknownNameError
 from tests.core.test_api_refuses import _chain
-from tests.core.test_fast_tasks_vs_reference import _random_tasks
+from tests.core.test_fast_tasks_vs_reference import draw_q, draw_tasks, stiffened
 from tests.helpers.strategies import models
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,30 +36,15 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.timeout(1200)
 
 
-def _stiff(model, data):
-    stiff = data.draw(st.lists(st.floats(0.05, 50.0), min_size=len(model.spec.joints),
-                               max_size=len(model.spec.joints)))
-    return armik.Model(replace(model.spec, joints=tuple(
-        replace(j, stiffness=s) for j, s in zip(model.spec.joints, stiff))))
-
-
 @settings(max_examples=150, deadline=None)
 @given(models(max_links=9), st.data())
 def test_compiled_errors_jacobian_and_step_equal_the_reference(kn, model, data):
     seed = data.draw(st.integers(0, 2**31))
     if data.draw(st.booleans()):  # joint stiffness: the columns are scaled
-        model = _stiff(model, data)
-    kinds = data.draw(st.lists(st.sampled_from(["pin", "orient", "aim", "posture"]),
-                               min_size=1, max_size=4))
-    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=len(kinds),
-                               max_size=len(kinds)))
+        model = stiffened(model, data)
     rng = np.random.default_rng(seed)
-    tasks = _random_tasks(model, rng, kinds, links)
-    q = rng.uniform(model.limits.lower, model.limits.upper)
-    if data.draw(st.booleans()):  # some entries exactly at a limit, as after earlier steps
-        pick = rng.random(model.dof) < 0.4
-        q[pick] = np.where(rng.random(model.dof) < 0.5, model.limits.lower,
-                           model.limits.upper)[pick]
+    tasks = draw_tasks(model, data, rng, 4)
+    q = draw_q(model, data, rng)
     call = jit.bind(Solver(model), tasks)
     assert call is not None
     slow = TaskProblem(model, tasks)
@@ -102,13 +87,9 @@ def test_compiled_errors_jacobian_and_step_equal_the_reference(kn, model, data):
 def test_compiled_ik_step_equals_the_float_path(compiled, model, data):
     """The public ik_step (damping, lm_damping, max_step, dt) on both paths, to 1e-12."""
     seed = data.draw(st.integers(0, 2**31))
-    kinds = data.draw(st.lists(st.sampled_from(["pin", "orient", "aim", "posture"]),
-                               min_size=1, max_size=3))
-    links = data.draw(st.lists(st.sampled_from(model.link_names[1:]), min_size=len(kinds),
-                               max_size=len(kinds)))
     rng = np.random.default_rng(seed)
-    tasks = _random_tasks(model, rng, kinds, links)
-    q = rng.uniform(model.limits.lower, model.limits.upper)
+    tasks = draw_tasks(model, data, rng, 3)
+    q = draw_q(model, data, rng, at_limits=False)
     # damping as the viewer's drags use it (1e-3); far smaller damping makes ill-conditioned
     # solves whose two float orders differ by more than 1e-12
     kw = {"damping": float(rng.choice([1e-3, 1e-2])), "lm_damping": float(rng.choice([0.0, 1.0])),
