@@ -136,6 +136,37 @@ def _compile_once(config: pytest.Config) -> None:
     config.stash[_PYCACHE] = folder = tempfile.mkdtemp(prefix="armik-tests-pycache-")
     os.environ.pop("PYTHONDONTWRITEBYTECODE")
     os.environ["PYTHONPYCACHEPREFIX"] = folder
+    _warm(config)
+
+
+#: Set in the one process that fills the new bytecode cache (:func:`_warm`).
+_WARMING = "ARMIK_TESTS_WARMING"
+
+
+def _warm(config: pytest.Config) -> None:
+    """Fill the new cache once before the workers start. A cache under a prefix holds no
+    bytecode at first, not even numpy's or hypothesis' (their own ``__pycache__`` is not read
+    under a prefix), so every worker compiled all it imports, and pytest rewrote every test
+    module, at the same time: 12.9 s of CPU to collect the suite with a cold cache, 4.0 s with
+    a warm one (measured on the 2-core machine). One collection in a child process compiles
+    each module once; the workers then read it. Only for a run with workers; a failure here is
+    not reported (the workers' collection reports it)."""
+    if os.environ.get(_WARMING) or hasattr(config, "workerinput"):
+        return
+    workers = config.getoption("numprocesses", None)
+    if not workers or config.getoption("collectonly", False):
+        return
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-n", "0",
+               "-p", "no:cacheprovider", "--rootdir", str(config.rootpath), *config.args]
+    try:
+        subprocess.run(command, env={**os.environ, _WARMING: "1"}, cwd=config.rootpath,
+                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, timeout=300, check=False)
+    except subprocess.TimeoutExpired:
+        pass
 
 
 _PYCACHE = pytest.StashKey[str]()
