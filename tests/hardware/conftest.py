@@ -53,7 +53,17 @@ def serve() -> Iterator[Callable[[SimBus], str]]:
         cm.__exit__(None, None, None)
 
 
-def wait_for(cond: Callable[[], bool], timeout: float = 5.0, what: str = "condition") -> None:
+#: The least time any :func:`wait_for` waits before it fails [s]. A wait returns as soon as its
+#: condition holds, so a long deadline costs a passing test nothing; the short ones (5 s for a
+#: stream's first cycles) failed beside two CPU hogs and two suites (load 20 on 2 cores).
+MIN_WAIT_S = 30.0
+
+
+def wait_for(cond: Callable[[], bool], timeout: float = 5.0, what: str = "condition", *,
+             at_least: float = MIN_WAIT_S) -> None:
+    """Poll ``cond`` until it holds; fail after ``timeout`` [s], or ``at_least`` if longer (a
+    caller that retries on failure, and so wants the short wait, passes ``at_least=0``)."""
+    timeout = max(float(timeout), at_least)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if cond():

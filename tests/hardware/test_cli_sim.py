@@ -256,7 +256,11 @@ def test_calibration_sweep_records_each_joints_range(tmp_path, catalog, serve):
         if "whole range" in prompt:  # the user sweeps joint 2 by hand, -300 .. +500 ticks
             for d in (-300, 800, -500):
                 bus.servo(2).move_by_hand(d)
-                time.sleep(0.15)
+                # each position stays until the sampler has read the servos twice more (a
+                # fixed 0.15 s let a loaded host's sampler miss the -300 end)
+                seen = bus.log_count
+                wait_for(lambda seen=seen: bus.log_count >= seen + 2 * len(cfg.servos), 30,
+                         "the sweep's sampler to read the servos twice")
         return ""
 
     args = argparse.Namespace(hardware=str(hw), port=port, sweep=True, output=None, retries=5)
