@@ -138,7 +138,12 @@ def test_the_rearm_starts_where_the_servo_stands(desk):
     goals = sent()
     assert abs(goals[0] - stood) <= 1  # Goal = Present before torque on: no jump
     steps = np.abs(np.diff(goals[:20]))
-    assert steps.max() <= 4  # the soft start: 30 deg/s is 3.4 ticks a 10 ms cycle
+    # the soft start: 30 deg/s is 3.4 ticks a 10 ms cycle. Under a host stall the servo can
+    # see two cycles' steps in one write (once at load 20 on 2 cores: one step of 6 ticks);
+    # never more than the joint's own bound (as test_stream_sim's test_mirroring_follows)
+    k = _arm.servos.index(next(s for s in _arm.servos if s.id == 14))
+    assert steps.max() <= _arm.gate.max_step[k]
+    assert np.count_nonzero(steps > 4) <= 1, steps
 
 
 def test_emergency_stop_while_missing_keeps_torque_off_after_the_reconnect(desk):
