@@ -10,6 +10,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -66,6 +67,7 @@ def xserver():
             if k not in ("SDL_VIDEODRIVER", "PYOPENGL_PLATFORM", "WAYLAND_DISPLAY")
         }
         env["DISPLAY"] = f":{number}"
+        env["PYTHONFAULTHANDLER"] = "1"  # a viewer stopped by :func:`_window` shows its stack
         yield env
     finally:
         proc.terminate()
@@ -83,6 +85,25 @@ def _window_id(env, title: str, timeout: float = 120.0) -> str | None:
                 return line.split("Window id:")[1].split()[0]
         time.sleep(0.1)
     return None
+
+
+def _window(env, title: str, view, timeout: float = 120.0) -> str:
+    """The id of the window titled ``title``, or the test fails with what the viewer printed:
+    its error if it exited, else the stack of every thread (a viewer still running without
+    its window after the wait is stopped with SIGABRT, which faulthandler reports)."""
+    wid = _window_id(env, title, timeout)
+    if wid is not None:
+        return wid
+    if view.poll() is None:
+        view.send_signal(signal.SIGABRT)
+        try:
+            _out, err = view.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            view.kill()
+            _out, err = view.communicate()
+        pytest.fail(f"no window {title!r} in {timeout} s, the viewer still running; its "
+                    f"stack at SIGABRT:\n{err}")
+    pytest.fail(f"no window {title!r}: the viewer exited {view.returncode}:\n{view.stderr.read()}")
 
 
 def _wait_for_file(directory: Path, pattern: str, proc, timeout: float = 120.0) -> Path:
@@ -166,8 +187,7 @@ def test_keys_and_a_mouse_drag_reach_the_viewer(xserver, tmp_path):
     tip_link = planar10.link_names[-1]
     tip0 = planar10.forward(planar10.rest_pose())[tip_link][:3, 3]
     try:
-        wid = _window_id(env, "armik \u2014 planar3")
-        assert wid is not None, view.stderr.read() if view.poll() is not None else "no window"
+        wid = _window(env, "armik \u2014 planar3", view)
         xdo(env, "windowfocus", "--sync", wid)
         xdo(env, "key", "--delay", "80", "3", "space")
         # the title follows the model: the key reached the program
@@ -324,8 +344,7 @@ def test_humanoid_feet_pinned_hand_dragged_up_and_sideways(xserver, tmp_path):
 
     figures = {}
     try:
-        wid = _window_id(env, "armik \u2014 humanoid")
-        assert wid is not None, view.stderr.read() if view.poll() is not None else "no window"
+        wid = _window(env, "armik \u2014 humanoid", view)
         xdo(env, "windowfocus", "--sync", wid)
         sync(2)
         xdo(env, "key", "space")
