@@ -64,7 +64,11 @@ def test_a_frame_uses_no_immediate_mode_once_its_lists_exist(offscreen, name, mo
     second = _full_frame(offscreen, model, q)
     assert calls == []
     assert offscreen.renderer.stream.uploads - before >= 5  # quad, axes, lines, discs...
-    assert np.array_equal(first, second)  # and the frame is the same
+    differ = np.argwhere((first != second).any(axis=-1))  # and the frame is the same
+    assert len(differ) == 0, (f"{len(differ)} pixels differ, rows {differ[:, 0].min()}.."
+                              f"{differ[:, 0].max()}, columns {differ[:, 1].min()}.."
+                              f"{differ[:, 1].max()}, by up to "
+                              f"{np.abs(first.astype(int) - second).max()}")
     assert GL.glGetIntegerv(GL.GL_ARRAY_BUFFER_BINDING) == 0
     for cap in (GL.GL_VERTEX_ARRAY, GL.GL_COLOR_ARRAY, GL.GL_NORMAL_ARRAY):
         assert not GL.glIsEnabled(cap)
