@@ -27,31 +27,51 @@ AIM_COLOR = (1.0, 0.45, 0.9)
 HALO_PX = 2.5  # how much wider than the mark the halo is [px]
 
 
-def _discs(renderer: Any, points: np.ndarray, color: Any, radius_px: float) -> None:
-    """Flat unlit discs facing the camera, ``radius_px`` on screen, over everything."""
+_RIM = np.stack([np.cos(np.linspace(0.0, 2.0 * np.pi, 25)),
+                 np.sin(np.linspace(0.0, 2.0 * np.pi, 25))], axis=1)  # unit circle, closed
+
+
+def disc_triangles(camera: Camera, size: tuple[int, int], points: np.ndarray,
+                   radius_px: float | np.ndarray) -> np.ndarray:
+    """Triangles (N * 24 * 3 x 3) [m] of flat discs facing ``camera``, one at each of
+    ``points`` (N x 3) with ``radius_px`` (a number, or one per point) on screen; points at or
+    behind the near plane get none. All points at once (the camera's axes computed once)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    radii = np.broadcast_to(np.asarray(radius_px, dtype=np.float64), (len(pts),))
+    eye, fwd, right, up = camera.eye, camera.forward, camera.right, camera.up
+    depth = (pts - eye) @ fwd
+    keep = depth > camera.near
+    pts, radii, depth = pts[keep], radii[keep], depth[keep]
+    if len(pts) == 0:
+        return np.zeros((0, 3))
+    r = radii / camera.pixels_per_metre(1.0, size) * depth  # [m] (pixels per metre ~ 1/depth)
+    offsets = _RIM[:, :1] * right + _RIM[:, 1:] * up  # (25, 3)
+    edge = pts[:, None, :] + r[:, None, None] * offsets[None, :, :]  # (N, 25, 3)
+    centre = np.broadcast_to(pts[:, None, :], (len(pts), 24, 3))
+    return np.stack([centre, edge[:, :-1], edge[:, 1:]], axis=2).reshape(-1, 3)
+
+
+def _discs(renderer: Any, points: np.ndarray, color: Any,
+           radius_px: float | np.ndarray) -> None:
+    """Flat unlit discs facing the camera, ``radius_px`` on screen (one for all, or one per
+    point), over everything; one batch for all points."""
     from OpenGL import GL
 
-    cam, size = renderer.camera, renderer.size
+    tris = disc_triangles(renderer.camera, renderer.size, points, radius_px)
     GL.glUseProgram(0)
     GL.glDisable(GL.GL_DEPTH_TEST)
     GL.glDisable(GL.GL_CULL_FACE)
     GL.glColor3f(*color[:3])
-    ring = np.linspace(0.0, 2.0 * np.pi, 25)
-    rim = np.stack([np.cos(ring), np.sin(ring)], axis=1)
-    tris = []
-    for p in np.asarray(points, dtype=np.float64).reshape(-1, 3):
-        depth = float((p - cam.eye) @ cam.forward)
-        if depth <= cam.near:
-            continue
-        r = radius_px / cam.pixels_per_metre(depth, size)
-        edge = p + r * (rim[:, :1] * cam.right + rim[:, 1:] * cam.up)
-        tris.append(np.stack([np.broadcast_to(p, (24, 3)), edge[:-1], edge[1:]], axis=1))
-    if tris:
-        renderer.stream.draw(GL.GL_TRIANGLES, np.concatenate(tris).reshape(-1, 3))
+    if len(tris):
+        renderer.stream.draw(GL.GL_TRIANGLES, tris)
     GL.glEnable(GL.GL_DEPTH_TEST)
 
 
 def _marks(renderer: Any, points: np.ndarray, color: Any, radius_px: float) -> None:
+    """Markers at ``points`` (N x 3) [m], each over a dark halo: the halos of all of them
+    first (one batch), then the markers."""
+    if len(points) == 0:
+        return
     _discs(renderer, points, HALO, radius_px + HALO_PX)
     renderer.draw_markers(points, color, radius_px=radius_px)
 
@@ -103,10 +123,9 @@ def draw_overlay(renderer: Any, session: PosingSession, camera: Camera,
         tgs = np.array([np.asarray(p.target, dtype=np.float64) for p in s.pins])
         _lines(renderer, np.stack([pts, tgs], axis=1), ERROR_LINE, 2.5)
         _marks(renderer, pts, PIN_POINT, 5.0)
-        for i, t in enumerate(tgs):
-            sel = i == s.selected_pin
-            _marks(renderer, t[None, :], PIN_SELECTED if sel else PIN_TARGET,
-                   8.0 if sel else 6.5)
+        selected = np.arange(len(tgs)) == s.selected_pin
+        _marks(renderer, tgs[~selected], PIN_TARGET, 6.5)  # one batch for the others
+        _marks(renderer, tgs[selected], PIN_SELECTED, 8.0)  # the selected one on top
     for seg, color in orientation_segments(s, camera, size):
         _lines(renderer, seg, color, 3.0)
     handle = handle_centre(s) if s.mode is Mode.IK else None

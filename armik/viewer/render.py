@@ -117,6 +117,30 @@ def model_bounds(links: Sequence[LinkSpec], poses: Mapping[str, np.ndarray]) -> 
     return np.concatenate(pts) if pts else np.zeros((1, 3))
 
 
+def link_corners(links: Sequence[LinkSpec]) -> tuple[tuple[str, np.ndarray], ...]:
+    """Per link: its name and the points (1 + 8 per primitive, x 3) [m] in its own frame whose
+    world images :func:`model_bounds` returns: the frame origin, then each primitive's
+    bounding-box corners."""
+    out = []
+    for link in links:
+        pts = [np.zeros((1, 3))]
+        pts += [geometry_corners_world(geometry_transform(g), g) for g in link.geometry]
+        out.append((link.name, np.concatenate(pts)))
+    return tuple(out)
+
+
+def bounds_from_corners(corners: tuple[tuple[str, np.ndarray], ...],
+                        poses: Mapping[str, np.ndarray]) -> np.ndarray:
+    """:func:`model_bounds` from the links' :func:`link_corners` (computed once per model):
+    the same points, one matrix product per posed link."""
+    pts = []
+    for name, local in corners:
+        T = poses.get(name)
+        if T is not None:
+            pts.append(local @ T[:3, :3].T + T[:3, 3])
+    return np.concatenate(pts) if pts else np.zeros((1, 3))
+
+
 @dataclass(frozen=True)
 class _ShadowFrame:
     """Where this frame's shadow target lies on the floor: the square from (x0, y0) of side
@@ -175,6 +199,7 @@ class Renderer:
         # per links object (by identity; the object is kept so its id stays unique)
         self._links: dict[int, tuple[Sequence[LinkSpec], tuple[LinkDraw, ...], int]] = {}
         self._link_lists: dict[tuple[int, int, str, bool], int] = {}
+        self._corners: dict[int, tuple[Sequence[LinkSpec], tuple[tuple[str, np.ndarray], ...]]] = {}
         self.camera = Camera()
         self.size = (960, 540)
         self._programs: Programs | None = None
@@ -410,7 +435,10 @@ class Renderer:
         GL.glMatrixMode(GL.GL_MODELVIEW)
         GL.glDisable(GL.GL_DEPTH_CLAMP)
         self.shadow.end()
-        corners = model_bounds(links, poses)
+        hit = self._corners.get(id(links))
+        if hit is None or hit[0] is not links:
+            hit = self._corners[id(links)] = (links, link_corners(links))
+        corners = bounds_from_corners(hit[1], poses)
         self._shadow_frame = _ShadowFrame(
             cx - hs, cy - hs, 2.0 * hs, hmax,
             max(float(corners[:, 2].max()) - floor_z, 0.0),
@@ -629,15 +657,18 @@ class Renderer:
         GL.glColor4f(*c)
         GL.glMaterialfv(GL.GL_FRONT_AND_BACK, GL.GL_EMISSION, (*(0.35 * x for x in c[:3]), 1))
         cam, size = self.camera, self.size
-        for p in np.asarray(points, dtype=np.float64).reshape(-1, 3):
-            depth = float((p - cam.eye) @ cam.forward)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        depths = (pts - cam.eye) @ cam.forward  # the camera's axes once, not per point
+        per_depth = radius_px / cam.pixels_per_metre(1.0, size)  # [m] radius per metre deep
+        sphere = self._mesh_list("sphere_mid")
+        for p, depth in zip(pts.tolist(), depths.tolist()):
             if depth <= cam.near:
                 continue
-            r = radius_px / cam.pixels_per_metre(depth, size)
+            r = per_depth * depth
             GL.glPushMatrix()
             GL.glTranslatef(*p)
             GL.glScalef(r, r, r)
-            GL.glCallList(self._mesh_list("sphere_mid"))
+            GL.glCallList(sphere)
             GL.glPopMatrix()
         GL.glMaterialfv(GL.GL_FRONT_AND_BACK, GL.GL_EMISSION, (0.0, 0.0, 0.0, 1.0))
         self._off_top()
