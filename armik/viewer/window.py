@@ -30,9 +30,20 @@ def is_offscreen() -> bool:
     return os.environ.get("SDL_VIDEODRIVER", "") == "offscreen"
 
 
+#: llvmpipe's rasteriser threads (Mesa's software GL) when the user has not chosen: none, the
+#: calling thread rasterises. Mesa 22.3's threads can unlock a fence's mutex after the viewer
+#: thread has freed the fence (it checks the fence without the lock and drops it), which writes
+#: into freed heap memory; under load that corrupted glibc's heap and a later malloc crashed
+#: (the mirror --remote SIGSEGV of issue 16, a core's freed 0x80 chunk held the fence: rank 2,
+#: count 2, its lock word zeroed). Ignored by drivers other than llvmpipe.
+LLVMPIPE_THREADS = "0"
+
+
 def prepare_gl_platform() -> None:
     """Pick PyOpenGL's EGL platform for SDL's offscreen driver (before OpenGL is imported;
-    afterwards glvnd dispatches either way)."""
+    afterwards glvnd dispatches either way), and llvmpipe's thread count
+    (:data:`LLVMPIPE_THREADS`, unless ``LP_NUM_THREADS`` is set) before a GL context is made."""
+    os.environ.setdefault("LP_NUM_THREADS", LLVMPIPE_THREADS)
     if is_offscreen() and "OpenGL" not in sys.modules:
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
