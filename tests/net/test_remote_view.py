@@ -64,8 +64,13 @@ def test_mirror_remote_with_its_window(planar_cfg, serve):
     bus = sim_for(planar_cfg)
     with served(serve(bus)) as (_, ep):
         saw_torque = []
+        # glibc's tcache and fastbins off: a stray write into freed memory (Mesa 22.3's
+        # rasteriser threads unlocking a freed fence: issue 16's SIGSEGV, see
+        # benchmarks/llvmpipe_fence_race.py) breaks an unsorted-bin pointer that the next
+        # malloc checks, instead of landing unseen in a tcache entry
         m = Proc("mirror", "--remote", ep, "--max-frames", "400",
-                 extra_env={"SDL_VIDEODRIVER": "offscreen"})
+                 extra_env={"SDL_VIDEODRIVER": "offscreen",
+                            "GLIBC_TUNABLES": "glibc.malloc.tcache_count=0:glibc.malloc.mxfast=0"})
 
         def check() -> bool:
             if all(bus.servo(i).torque_on for i in IDS):
