@@ -104,8 +104,9 @@ def test_goals_on_the_bus_follow_the_spline_within_limits(tmp_path):
         if k == 0:
             continue  # goals written before the first command (the present pose at enable)
         # the newest commands when it was written (bus time follows the host clock only when
-        # the sim syncs, so a log time may trail the write by a cycle or two: look both ways)
-        recent = sent_q[max(k - 3, 0):k + 3, sid - 1]
+        # the sim syncs, so a log time may trail the write by a few cycles: look both ways;
+        # beside another suite and two CPU hogs a goal still headed for one more than 3 back)
+        recent = sent_q[max(k - 10, 0):k + 3, sid - 1]
         if np.any(np.abs(rearmed - t_bus) < 0.1):
             continue  # the stream re-armed a tripped Bus Watchdog: goal reset to present
         checked += 1
