@@ -104,23 +104,16 @@ def link_draws(links: Sequence[LinkSpec]) -> tuple[LinkDraw, ...]:
 
 
 def model_bounds(links: Sequence[LinkSpec], poses: Mapping[str, np.ndarray]) -> np.ndarray:
-    """All primitives' bounding-box corners in world coordinates (N x 3) [m]; link origins
-    for links without geometry."""
-    pts = []
-    for link in links:
-        T = poses.get(link.name)
-        if T is None:
-            continue
-        pts.append(T[:3, 3][None, :])
-        for g in link.geometry:
-            pts.append(geometry_corners_world(T @ geometry_transform(g), g))
-    return np.concatenate(pts) if pts else np.zeros((1, 3))
+    """All primitives' bounding-box corners in world coordinates (N x 3) [m], and every posed
+    link's origin. A renderer drawing the same links each frame keeps their
+    :func:`link_corners` and calls :func:`bounds_from_corners`."""
+    return bounds_from_corners(link_corners(links), poses)
 
 
 def link_corners(links: Sequence[LinkSpec]) -> tuple[tuple[str, np.ndarray], ...]:
     """Per link: its name and the points (1 + 8 per primitive, x 3) [m] in its own frame whose
-    world images :func:`model_bounds` returns: the frame origin, then each primitive's
-    bounding-box corners."""
+    world images are the model's bounds: the frame origin, then each primitive's bounding-box
+    corners."""
     out = []
     for link in links:
         pts = [np.zeros((1, 3))]
@@ -131,14 +124,25 @@ def link_corners(links: Sequence[LinkSpec]) -> tuple[tuple[str, np.ndarray], ...
 
 def bounds_from_corners(corners: tuple[tuple[str, np.ndarray], ...],
                         poses: Mapping[str, np.ndarray]) -> np.ndarray:
-    """:func:`model_bounds` from the links' :func:`link_corners` (computed once per model):
-    the same points, one matrix product per posed link."""
+    """The world images (N x 3) [m] of the links' :func:`link_corners` (computed once per
+    model), one matrix product per posed link; links missing from ``poses`` give none."""
     pts = []
     for name, local in corners:
         T = poses.get(name)
         if T is not None:
             pts.append(local @ T[:3, :3].T + T[:3, 3])
     return np.concatenate(pts) if pts else np.zeros((1, 3))
+
+
+@dataclass(frozen=True)
+class _LinksEntry:
+    """A renderer's cache for one links object (kept, so its id stays unique): draw data, the
+    key of its display lists, the corners its bounds come from."""
+
+    links: Sequence[LinkSpec]
+    draws: tuple[LinkDraw, ...]
+    key: int
+    corners: tuple[tuple[str, np.ndarray], ...]
 
 
 @dataclass(frozen=True)
@@ -197,9 +201,8 @@ class Renderer:
         """``samples``: multisampling of the scene target (0: draw straight to the window)."""
         self._lists: dict[str, int] = {}
         # per links object (by identity; the object is kept so its id stays unique)
-        self._links: dict[int, tuple[Sequence[LinkSpec], tuple[LinkDraw, ...], int]] = {}
+        self._links: dict[int, _LinksEntry] = {}
         self._link_lists: dict[tuple[int, int, str, bool], int] = {}
-        self._corners: dict[int, tuple[Sequence[LinkSpec], tuple[tuple[str, np.ndarray], ...]]] = {}
         self.camera = Camera()
         self.size = (960, 540)
         self._programs: Programs | None = None
@@ -231,13 +234,18 @@ class Renderer:
             self._lists[name] = lst
         return lst
 
+    def _links_entry(self, links: Sequence[LinkSpec]) -> _LinksEntry:
+        """What is derived once from a links object, cached by its identity."""
+        hit = self._links.get(id(links))
+        if hit is None or hit.links is not links:
+            hit = _LinksEntry(links, link_draws(links), len(self._links), link_corners(links))
+            self._links[id(links)] = hit
+        return hit
+
     def _link_draws(self, links: Sequence[LinkSpec]) -> tuple[tuple[LinkDraw, ...], int]:
         """(per-link draw data, a key for its display lists), cached by the links object."""
-        hit = self._links.get(id(links))
-        if hit is None or hit[0] is not links:
-            hit = (links, link_draws(links), len(self._links))
-            self._links[id(links)] = hit
-        return hit[1], hit[2]
+        hit = self._links_entry(links)
+        return hit.draws, hit.key
 
     def _link_list(self, key: int, index: int, lk: LinkDraw, level: str, colored: bool) -> int:
         """A display list drawing all of ``lk``'s parts in its link frame (``colored``: with
@@ -435,10 +443,7 @@ class Renderer:
         GL.glMatrixMode(GL.GL_MODELVIEW)
         GL.glDisable(GL.GL_DEPTH_CLAMP)
         self.shadow.end()
-        hit = self._corners.get(id(links))
-        if hit is None or hit[0] is not links:
-            hit = self._corners[id(links)] = (links, link_corners(links))
-        corners = bounds_from_corners(hit[1], poses)
+        corners = bounds_from_corners(self._links_entry(links).corners, poses)
         self._shadow_frame = _ShadowFrame(
             cx - hs, cy - hs, 2.0 * hs, hmax,
             max(float(corners[:, 2].max()) - floor_z, 0.0),

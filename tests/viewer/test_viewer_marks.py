@@ -1,6 +1,7 @@
 """The per-frame geometry computed once per model or once per batch (no GL): the shadow's
-bounds from link-frame corners equal :func:`model_bounds`, and the overlay's halo discs built
-for all marks at once lie at their on-screen radius around each mark."""
+bounds from link-frame corners equal each primitive's corners posed in the world, and the
+overlay's halo discs built for all marks at once lie at their on-screen radius around each
+mark."""
 
 from __future__ import annotations
 
@@ -14,10 +15,25 @@ from hypothesis import strategies as st
 import armik
 from armik.viewer.camera import Camera
 from armik.viewer.overlay import disc_triangles
+from armik.viewer.picking import geometry_transform
+from armik.viewer.primitives import geometry_corners_world
 from armik.viewer.render import bounds_from_corners, link_corners, model_bounds
 from tests.helpers.strategies import q_within
 
 SIZE = (960, 540)
+
+
+def _posed_corners(links, poses):
+    """The reference: each posed link's origin and each primitive's corners, posed whole."""
+    pts = []
+    for link in links:
+        T = poses.get(link.name)
+        if T is None:
+            continue
+        pts.append(T[:3, 3][None, :])
+        for g in link.geometry:
+            pts.append(geometry_corners_world(T @ geometry_transform(g), g))
+    return np.concatenate(pts)
 
 
 @pytest.mark.parametrize("name", list(armik.builtin_names()))
@@ -26,15 +42,16 @@ def test_bounds_from_link_corners_equal_model_bounds(name):
     corners = link_corners(model.links)
     for seed in range(5):
         poses = model.forward(q_within(model, seed))
-        want = model_bounds(model.links, poses)
+        want = _posed_corners(model.links, poses)
         got = bounds_from_corners(corners, poses)
+        np.testing.assert_array_equal(model_bounds(model.links, poses), got)
         assert got.shape == want.shape and len(got) > len(model.links)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     # a link missing from the poses contributes nothing, in both
     poses = model.forward(model.rest_pose())
     poses.pop(model.links[-1].name)
     np.testing.assert_allclose(bounds_from_corners(corners, poses),
-                               model_bounds(model.links, poses), rtol=0, atol=1e-12)
+                               _posed_corners(model.links, poses), rtol=0, atol=1e-12)
 
 
 @settings(max_examples=40, deadline=None)
