@@ -154,6 +154,18 @@ class Camera:
         """How many pixels one metre spans at ``depth`` [m] in front of the camera."""
         return size[1] / (2.0 * depth * math.tan(self.fov_y / 2.0))
 
+    def screen_radii(self, points: np.ndarray, radius_px: float | np.ndarray,
+                     size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """The ``points`` (N x 3) [m] in front of the near plane, and at each the radius [m]
+        that spans ``radius_px`` (one for all, or one per point) on screen: what marks drawn
+        at a constant on-screen size are scaled by. All points at once."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        radii = np.broadcast_to(np.asarray(radius_px, dtype=np.float64), (len(pts),))
+        depth = (pts - self.eye) @ self.forward
+        keep = depth > self.near
+        # pixels per metre fall as 1 / depth: the radius grows with depth
+        return pts[keep], radii[keep] * depth[keep] / self.pixels_per_metre(1.0, size)
+
     # ------------------------------------------------------------------ interaction
     def orbit(self, d_yaw: float, d_pitch: float) -> Camera:
         """Rotate the eye about the target by ``d_yaw`` / ``d_pitch`` [rad]."""

@@ -36,16 +36,10 @@ def disc_triangles(camera: Camera, size: tuple[int, int], points: np.ndarray,
     """Triangles (N * 24 * 3 x 3) [m] of flat discs facing ``camera``, one at each of
     ``points`` (N x 3) with ``radius_px`` (a number, or one per point) on screen; points at or
     behind the near plane get none. All points at once (the camera's axes computed once)."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    radii = np.broadcast_to(np.asarray(radius_px, dtype=np.float64), (len(pts),))
-    eye, fwd, right, up = camera.eye, camera.forward, camera.right, camera.up
-    depth = (pts - eye) @ fwd
-    keep = depth > camera.near
-    pts, radii, depth = pts[keep], radii[keep], depth[keep]
+    pts, r = camera.screen_radii(points, radius_px, size)
     if len(pts) == 0:
         return np.zeros((0, 3))
-    r = radii / camera.pixels_per_metre(1.0, size) * depth  # [m] (pixels per metre ~ 1/depth)
-    offsets = _RIM[:, :1] * right + _RIM[:, 1:] * up  # (25, 3)
+    offsets = _RIM[:, :1] * camera.right + _RIM[:, 1:] * camera.up  # (25, 3)
     edge = pts[:, None, :] + r[:, None, None] * offsets[None, :, :]  # (N, 25, 3)
     centre = np.broadcast_to(pts[:, None, :], (len(pts), 24, 3))
     return np.stack([centre, edge[:, :-1], edge[:, 1:]], axis=2).reshape(-1, 3)

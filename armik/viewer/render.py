@@ -661,15 +661,9 @@ class Renderer:
         c = tuple(color) + ((1.0,) if len(color) == 3 else ())
         GL.glColor4f(*c)
         GL.glMaterialfv(GL.GL_FRONT_AND_BACK, GL.GL_EMISSION, (*(0.35 * x for x in c[:3]), 1))
-        cam, size = self.camera, self.size
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        depths = (pts - cam.eye) @ cam.forward  # the camera's axes once, not per point
-        per_depth = radius_px / cam.pixels_per_metre(1.0, size)  # [m] radius per metre deep
+        pts, radii = self.camera.screen_radii(points, radius_px, self.size)
         sphere = self._mesh_list("sphere_mid")
-        for p, depth in zip(pts.tolist(), depths.tolist()):
-            if depth <= cam.near:
-                continue
-            r = per_depth * depth
+        for p, r in zip(pts.tolist(), radii.tolist()):
             GL.glPushMatrix()
             GL.glTranslatef(*p)
             GL.glScalef(r, r, r)
